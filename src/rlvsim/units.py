@@ -34,7 +34,7 @@ UNITS: dict[str, dict[str, float]] = {
     "angular_acceleration": {"rad/s2": 1.0, "rad/s^2": 1.0, "deg/s2": DEG, "deg/s^2": DEG},
     "velocity": {"m/s": 1.0, "km/s": 1000.0, "ft/s": FT, "kt": KNOT},
     "acceleration": {"m/s2": 1.0, "m/s^2": 1.0, "ft/s2": FT, "ft/s^2": FT},
-    "dimensionless": {"1": 1.0, "nd": 1.0},
+    "dimensionless": {"1": 1.0, "nd": 1.0, "percent": 0.01},
     # Derivative of a coefficient with respect to an angle (or a non-dimensional
     # rate such as p*b/(2V) measured in radians): value per unit of that angle.
     "per_angle": {"1/rad": 1.0, "1/deg": 1.0 / DEG},

@@ -15,6 +15,7 @@ import jax.numpy as jnp
 
 from rlvsim._pytree import pytree_dataclass
 from rlvsim.control.cafhc import CafhcParams, tracking_control, tracking_signals
+from rlvsim.control.tracking import fuzzy_update
 from rlvsim.dynamics.rigid_body import plant_input
 
 
@@ -39,9 +40,8 @@ class AFHC:
         sig = tracking_signals(p, t, meas, self.region_variable)
         s, xi = sig["s"], sig["xi"]
         u_T, _, _, ill = tracking_control(p, sig, st.theta_f, st.theta_g)
-        theta_f_dot = -(g_.gamma_f * s)[:, None] * xi[None, :]
-        theta_g_dot = -(g_.gamma_g * s[:, None] * u_T[None, :])[:, :, None] * xi[None, None, :]
-        new = AfhcState(theta_f=st.theta_f + p.dt * theta_f_dot, theta_g=st.theta_g + p.dt * theta_g_dot,
+        new = AfhcState(theta_f=fuzzy_update(st.theta_f, -(g_.gamma_f * s), xi, p.dt),
+                        theta_g=fuzzy_update(st.theta_g, -(g_.gamma_g * s[:, None] * u_T[None, :]), xi, p.dt),
                         n_regularised=st.n_regularised + ill.astype(st.n_regularised.dtype))
         zero3 = jnp.zeros(3)
         info = dict(command=sig["yd"], error=sig["e"], tau=jnp.zeros(()), u_T=u_T, u_H=zero3, eps_F=zero3,

@@ -63,6 +63,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from rlvsim import linalg3 as la
 from rlvsim.dynamics.rigid_body import FlightOutputs
 from rlvsim.dynamics.rotations import euler_kinematics_matrix
 from rlvsim.vehicle.model import LinearAero, MassProperties, Vehicle
@@ -122,7 +123,7 @@ def euler_acceleration_terms(roll, pitch, omega_B):
     the module docstring (equal to eq. 15 as printed).
     """
     L = euler_kinematics_matrix(roll, pitch)
-    rates = L @ omega_B
+    rates = la.mv(L, omega_B)
     phid, thed, psid = rates[0], rates[1], rates[2]
     ct = jnp.cos(pitch)
     sec, tt = 1.0 / ct, jnp.tan(pitch)
@@ -170,7 +171,7 @@ def body_acceleration_model(vehicle: Vehicle, meas: FlightOutputs):
         [0.0, a.chord * a.Cm_de, 0.0],
         [a.span * a.Cn_da, 0.0, a.span * a.Cn_dr],
     ])
-    Gu = meas.dynamic_pressure * a.reference_area * (C @ D)
+    Gu = meas.dynamic_pressure * a.reference_area * la.mm(C, D)
     return jnp.stack([fp, fq, fr]), Gu
 
 
@@ -184,4 +185,4 @@ def attitude_model(vehicle: Vehicle, meas: FlightOutputs) -> tuple[jnp.ndarray, 
     """
     fb, Gu = body_acceleration_model(vehicle, meas)
     L, _, ldw = euler_acceleration_terms(meas.roll, meas.pitch, meas.omega_BI_B)
-    return L @ fb + ldw, L @ Gu
+    return la.mv(L, fb) + ldw, la.mm(L, Gu)

@@ -24,10 +24,12 @@ import dataclasses
 
 import jax.numpy as jnp
 
+from rlvsim import linalg3 as la
 from rlvsim._pytree import pytree_dataclass
 from rlvsim.control.attitude_model import attitude_model
 from rlvsim.control.fuzzy import FuzzySets, basis
-from rlvsim.control.tracking import SineCommand, blend_weight, command, regularised_solve, sgn
+from rlvsim.control.tracking import (SineCommand, blend_weight, command, fuzzy_estimate, fuzzy_update,
+                                     regularised_solve, sgn)
 from rlvsim.dynamics.rigid_body import plant_input
 from rlvsim.vehicle.model import Vehicle
 
@@ -85,7 +87,7 @@ def tracking_signals(p: CafhcParams, t, meas, region_variable: str):
     s = g_.PB[:, 0] * e + g_.PB[:, 1] * edot
     f, gm = attitude_model(p.nominal, meas)
     z = e if region_variable == "error" else x
-    norm_z = jnp.sqrt(z @ z)
+    norm_z = jnp.sqrt(la.dot(z, z))
     inside = norm_z <= p.Rx
     xi = basis(p.sets, z) * inside
     return dict(x=x, xdot=xdot, yd=yd, yd_ddot=yd_ddot, e=e, s=s, KE=KE, f=f, g=gm, xi=xi, norm_z=norm_z)
@@ -93,8 +95,8 @@ def tracking_signals(p: CafhcParams, t, meas, region_variable: str):
 
 def tracking_control(p: CafhcParams, sig, theta_f, theta_g):
     """Eq. (24)-(25): ``u_T = (g + dg^)^-1 (-f - df^ + yd'' + KE + u_h)``."""
-    df_hat = theta_f @ sig["xi"]
-    dg_hat = theta_g @ sig["xi"]
+    df_hat = fuzzy_estimate(theta_f, sig["xi"])
+    dg_hat = fuzzy_estimate(theta_g, sig["xi"])
     u_h = sig["s"] / p.gains.r
     rhs = -sig["f"] - df_hat + sig["yd_ddot"] + sig["KE"] + u_h
     u_T, ill = regularised_solve(sig["g"] + dg_hat, rhs, p.regularisation)
@@ -128,15 +130,14 @@ class CAFHC:
         # identification model (34)-(35) and adaptive laws (37)
         eps_F = st.xhat_dot - sig["xdot"]
         v = -g_.beta * sgn(eps_F, p.boundary_layer)
-        xhat_ddot = -g_.alpha_F * eps_F + f + df_hat + (gm + dg_hat) @ u_T + v
+        xhat_ddot = -g_.alpha_F * eps_F + f + df_hat + la.mv(gm + dg_hat, u_T) + v
         drive = s + g_.gamma_eps * eps_F
-        theta_f_dot = -(g_.gamma_f * drive)[:, None] * xi[None, :]
-        theta_g_dot = -(g_.gamma_g * drive[:, None] * u_T[None, :])[:, :, None] * xi[None, None, :]
         # boundary estimates (54)
         m_f_dot = g_.eta_f * (jnp.abs(s) - g_.eps_f * st.m_f)
         m_g_dot = g_.eta_g * (jnp.abs(s[:, None] * u_H[None, :]) - g_.eps_g * st.m_g)
         dt = p.dt
-        new = CafhcState(theta_f=st.theta_f + dt * theta_f_dot, theta_g=st.theta_g + dt * theta_g_dot,
+        new = CafhcState(theta_f=fuzzy_update(st.theta_f, -(g_.gamma_f * drive), xi, dt),
+                         theta_g=fuzzy_update(st.theta_g, -(g_.gamma_g * drive[:, None] * u_T[None, :]), xi, dt),
                          xhat_dot=st.xhat_dot + dt * xhat_ddot, m_f=st.m_f + dt * m_f_dot,
                          m_g=st.m_g + dt * m_g_dot,
                          n_regularised=st.n_regularised + (ill_T | ill_H).astype(st.n_regularised.dtype))

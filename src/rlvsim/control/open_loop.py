@@ -8,6 +8,7 @@ import jax.numpy as jnp
 
 from rlvsim._pytree import pytree_dataclass
 from rlvsim.dynamics.rigid_body import plant_input
+from rlvsim.environment.tables import interp
 
 
 @pytree_dataclass
@@ -33,9 +34,9 @@ class DeflectionSchedule:
 
     def step(self, params: ScheduleParams, state, t, meas):
         if self.interpolation == "linear":
-            cmd = jnp.stack([jnp.interp(t, params.times, params.deflections[:, k]) for k in range(3)])
+            cmd = interp(t, params.times, params.deflections.T)
         else:
-            idx = jnp.clip(jnp.searchsorted(params.times, t, side="right") - 1, 0, params.times.shape[0] - 1)
+            idx = jnp.sum(t >= params.times[1:])  # the last breakpoint at or before t (first row before it)
             cmd = params.deflections[idx]
         return state, plant_input(deflection_command=cmd), {}
 

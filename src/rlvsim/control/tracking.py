@@ -7,9 +7,11 @@ vector ``E_i = (e_i, de_i/dt)``, ``K_i E_i = k_i2 e_i + k_i1 de_i/dt`` and
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 
 from rlvsim._pytree import pytree_dataclass
+from rlvsim.linalg3 import regularised_solve  # noqa: F401  (re-exported: used by the controllers)
 
 
 @pytree_dataclass
@@ -37,16 +39,29 @@ def sgn(z, boundary_layer):
     return jnp.where(bl > 0.0, jnp.clip(z / jnp.where(bl > 0.0, bl, 1.0), -1.0, 1.0), jnp.sign(z))
 
 
-def regularised_solve(M, rhs, rel_threshold):
-    """Solve ``M u = rhs``; if ``sigma_min < rel_threshold sigma_max`` use Tikhonov
-    regularisation with ``lambda = rel_threshold sigma_max``. Returns ``(u, regularised)``."""
-    U, S, Vt = jnp.linalg.svd(M)
-    ill = S[-1] < rel_threshold * S[0]
-    lam = jnp.where(ill, rel_threshold * S[0], 0.0)
-    inv = S / (S * S + lam * lam)
-    return Vt.T @ (inv * (U.T @ rhs)), ill
-
-
 def blend_weight(norm_x, R0, Rx):
     """Continuous blend of eq. (62) (NOTES.md item 13): 0 in Omega0, 1 outside Omega."""
     return jnp.clip((norm_x - R0) / (Rx - R0), 0.0, 1.0)
+
+
+def fuzzy_estimate(theta, xi):
+    """``theta @ xi`` over the rule axis (last): the FLS output ``theta^T xi`` (eq. 22).
+
+    A dot product (not a fused multiply-and-sum): under ``vmap`` it becomes one batched
+    matrix-vector kernel, several times faster than XLA's reduction loop on a CPU."""
+    return jnp.einsum("...w,w->...", theta, xi)
+
+
+def fuzzy_update(theta, rate_coefficient, xi, dt):
+    """Euler step of an adaptive law ``theta' = rate_coefficient (x) xi`` (eq. 37, 39).
+
+    The outer product is a dot product over a padded axis of two (a zero column):
+    a dot is a kernel of its own, so XLA materialises the small coefficient and the
+    basis once instead of fusing their whole computation (commands, model, solves)
+    into the loop over every element of ``theta``, which it otherwise does and which
+    made the update the slowest operation of a step.
+    """
+    c = (dt * rate_coefficient)[..., None]
+    c2 = jnp.concatenate([c, jnp.zeros_like(c)], axis=-1)
+    xi2 = jnp.stack([xi, jnp.zeros_like(xi)])
+    return theta + c2 @ xi2

@@ -21,11 +21,13 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from rlvsim import linalg3 as la
 from rlvsim._pytree import pytree_dataclass
 from rlvsim.dynamics.rotations import (
     dcm_from_quaternion,
     euler_from_dcm,
     euler_kinematics_matrix,
+    euler_rates_to_body,
     quaternion_derivative,
 )
 from rlvsim.environment import atmosphere as atm
@@ -89,15 +91,49 @@ class AttitudeChannelPerturbation:
 
 
 @pytree_dataclass
+class ActuatorFaults:
+    """Control-surface faults, per surface (aileron, elevator, rudder), from an onset time.
+
+    From ``t >= onset_time[i]`` (s; ``inf``: never) surface i
+
+    * keeps only ``effectiveness[i]`` (0..1) of its aerodynamic effect: forces and
+      moments see ``effectiveness * deflection`` (loss of effectiveness; 1 = healthy);
+    * and, where ``stuck[i]`` is 1, locks in place: it stays at the deflection it had at
+      the onset whatever it is commanded (0 = it moves).
+
+    The recorded ``deflection`` is the surface's position.
+    """
+
+    onset_time: jnp.ndarray
+    effectiveness: jnp.ndarray
+    stuck: jnp.ndarray
+
+
+def no_faults() -> ActuatorFaults:
+    return ActuatorFaults(onset_time=jnp.full(3, jnp.inf), effectiveness=jnp.ones(3), stuck=jnp.zeros(3))
+
+
+@pytree_dataclass
 class PlantParams:
     """Everything the plant's equations depend on. ``density_scale`` multiplies rho;
-    ``perturbation`` (optional) is the paper's attitude-channel uncertainty and disturbance."""
+    ``perturbation`` (optional) is the paper's attitude-channel uncertainty and disturbance;
+    ``faults`` (optional) are actuator faults."""
 
     earth: EarthModel
     wind: WindProfile
     vehicle: Vehicle
     density_scale: float = 1.0
     perturbation: AttitudeChannelPerturbation | None = None
+    faults: ActuatorFaults | None = None
+
+
+def _fault_state(p: PlantParams, t):
+    """(aerodynamic effectiveness (3,), locked (3,) bool) at ``t``; healthy without faults."""
+    if p.faults is None:
+        return None, None
+    f = p.faults
+    active = t >= f.onset_time
+    return jnp.where(active, f.effectiveness, 1.0), active & (f.stuck > 0.5)
 
 
 @pytree_dataclass
@@ -133,7 +169,7 @@ class FlightOutputs:
 
 
 def _safe_norm(v, floor=0.0):
-    s = v @ v
+    s = la.dot(v, v)
     safe = jnp.where(s > 0.0, s, 1.0)
     return jnp.where(s > 0.0, jnp.sqrt(safe), floor)
 
@@ -164,24 +200,33 @@ def aerodynamics(aero: LinearAero, v_air_B, omega_air_B, qbar, deflection):
     # wind axes -> body: x_W along the air-relative velocity; [-D, Y, -L] in W.
     ca, sa, cb, sb = jnp.cos(alpha), jnp.sin(alpha), jnp.cos(beta), jnp.sin(beta)
     C_BW = jnp.array([[ca * cb, -ca * sb, -sa], [sb, cb, 0.0], [sa * cb, -sa * sb, ca]])
-    force_B = C_BW @ (qS * jnp.array([-CD, CY, -CL]))
-    moment_B = qS * jnp.array([a.span * Cl, a.chord * Cm, a.span * Cn])
+    force_B = la.mv(C_BW, qS * jnp.stack([-CD, CY, -CL]))
+    moment_B = qS * jnp.stack([a.span * Cl, a.chord * Cm, a.span * Cn])
     return force_B, moment_B, alpha, beta
 
 
-def actuator_rate(act: ActuatorModel, deflection, command):
-    """Deflection rate (rad/s) of first-order actuators; zero for ideal ones."""
+def actuator_rate(act: ActuatorModel, deflection, command, locked=None):
+    """Deflection rate (rad/s) of first-order actuators; zero for ideal ones and for
+    surfaces that are ``locked`` (stuck, optional (3,) bool)."""
     target = jnp.clip(command, -act.position_limit, act.position_limit)
     lagged = act.time_constant > 0.0
     rate = (target - deflection) / jnp.where(lagged, act.time_constant, 1.0)
-    return jnp.where(lagged, jnp.clip(rate, -act.rate_limit, act.rate_limit), 0.0)
+    rate = jnp.where(lagged, jnp.clip(rate, -act.rate_limit, act.rate_limit), 0.0)
+    return rate if locked is None else jnp.where(locked, 0.0, rate)
 
 
-def actuator_ideal_update(act: ActuatorModel, deflection, command, dt):
-    """Ideal actuators (time constant 0) move to the limited command, rate-limited over ``dt``."""
+def actuator_ideal_update(act: ActuatorModel, deflection, command, dt, locked=None):
+    """Ideal actuators (time constant 0) move to the limited command, rate-limited over
+    ``dt``; ``locked`` surfaces (optional (3,) bool) stay where they are."""
     target = jnp.clip(command, -act.position_limit, act.position_limit)
     step = jnp.clip(target - deflection, -act.rate_limit * dt, act.rate_limit * dt)
-    return jnp.where(act.time_constant > 0.0, deflection, deflection + step)
+    moved = jnp.where(act.time_constant > 0.0, deflection, deflection + step)
+    return moved if locked is None else jnp.where(locked, deflection, moved)
+
+
+def actuator_update(p: PlantParams, t, deflection, command, dt):
+    """The discrete actuator update at the start of an integration step from ``t``."""
+    return actuator_ideal_update(p.vehicle.actuators, deflection, command, dt, _fault_state(p, t)[1])
 
 
 def transport_rate_N(earth: EarthModel, latitude, altitude, velocity_ned):
@@ -201,9 +246,9 @@ def transport_rate_N(earth: EarthModel, latitude, altitude, velocity_ned):
 def local_frame(earth: EarthModel, t, position_I):
     """Latitude, longitude, altitude, Earth-fixed position and C_NI at ``t``."""
     CEI = C_EI(earth, t)
-    r_E = CEI @ position_I
+    r_E = la.mv(CEI, position_I)
     lat, lon, alt = geodetic_from_position(earth, r_E)
-    CNI = jnp.eye(3) if earth.kind == "flat" else C_NE(lat, lon) @ CEI
+    CNI = jnp.eye(3) if earth.kind == "flat" else la.mm(C_NE(lat, lon), CEI)
     return lat, lon, alt, r_E, CNI
 
 
@@ -213,29 +258,31 @@ def evaluate(t, x: PlantState, u: PlantInput, p: PlantParams):
     C_BI = dcm_from_quaternion(x.q_BI)
     lat, lon, alt, r_E, C_NI = local_frame(earth, t, x.position_I)
     w_EI_I = omega_EI_I(earth)
-    v_rel_I = x.velocity_I - jnp.cross(w_EI_I, x.position_I)
-    v_ned = C_NI @ v_rel_I
+    v_rel_I = x.velocity_I - la.cross(w_EI_I, x.position_I)
+    v_ned = la.mv(C_NI, v_rel_I)
     v_air_ned = v_ned - wind_ned(p.wind, alt)
-    C_BN = C_BI @ C_NI.T
-    v_air_B = C_BN @ v_air_ned
+    C_BN = la.mm(C_BI, C_NI.T)
+    v_air_B = la.mv(C_BN, v_air_ned)
     air = atm.us76(alt)
     rho = air.density_kg_m3 * p.density_scale
     V = _safe_norm(v_air_B)
     qbar = 0.5 * rho * V * V
-    omega_air_B = x.omega_BI_B - C_BI @ w_EI_I
-    F_B, M_aero_B, alpha, beta = aerodynamics(veh.aero, v_air_B, omega_air_B, qbar, x.deflection)
+    omega_air_B = x.omega_BI_B - la.mv(C_BI, w_EI_I)
+    effectiveness, locked = _fault_state(p, t)
+    deflection_aero = x.deflection if effectiveness is None else effectiveness * x.deflection
+    F_B, M_aero_B, alpha, beta = aerodynamics(veh.aero, v_air_B, omega_air_B, qbar, deflection_aero)
 
     J = veh.mass.inertia
     g_I = gravitation_I(earth, x.position_I)
     w = x.omega_BI_B
     roll, pitch, yaw = euler_from_dcm(C_BN)
-    omega_NI_N = C_NI @ w_EI_I + transport_rate_N(earth, lat, alt, v_ned)
-    omega_BN_B = w - C_BN @ omega_NI_N
-    euler_rates = euler_kinematics_matrix(roll, pitch) @ omega_BN_B
+    omega_NI_N = la.mv(C_NI, w_EI_I) + transport_rate_N(earth, lat, alt, v_ned)
+    omega_BN_B = w - la.mv(C_BN, omega_NI_N)
+    euler_rates = la.mv(euler_kinematics_matrix(roll, pitch), omega_BN_B)
     # bank angle: roll of the wind axes about the air-relative velocity (3-2-1 of C_WN)
     ca, sa, cb, sb = jnp.cos(alpha), jnp.sin(alpha), jnp.cos(beta), jnp.sin(beta)
     C_WB = jnp.array([[ca * cb, sb, sa * cb], [-ca * sb, cb, -sa * sb], [-sa, 0.0, ca]])
-    bank, _, _ = euler_from_dcm(C_WB @ C_BN)
+    bank, _, _ = euler_from_dcm(la.mm(C_WB, C_BN))
     v_h = jnp.sqrt(v_ned[0] ** 2 + v_ned[1] ** 2)
     out = FlightOutputs(
         latitude=lat, longitude=lon, altitude=alt, position_E=r_E, velocity_ned=v_ned,
@@ -249,28 +296,32 @@ def evaluate(t, x: PlantState, u: PlantInput, p: PlantParams):
     )
     angular_acceleration_B = u.angular_acceleration_B
     if p.perturbation is not None:
-        angular_acceleration_B = angular_acceleration_B + perturbation_acceleration_B(t, p, out)
-    M_B = M_aero_B + u.moment_B + J @ angular_acceleration_B
-    omega_dot = jnp.linalg.solve(J, M_B - jnp.cross(w, J @ w))
+        angular_acceleration_B = angular_acceleration_B + perturbation_acceleration_B(t, p, out, deflection_aero)
+    M_B = M_aero_B + u.moment_B + la.mv(J, angular_acceleration_B)
+    omega_dot = la.solve(J, M_B - la.cross(w, la.mv(J, w)))
     xdot = PlantState(
         position_I=x.velocity_I,
-        velocity_I=C_BI.T @ F_B / veh.mass.mass + g_I,
+        velocity_I=la.mtv(C_BI, F_B) / veh.mass.mass + g_I,
         q_BI=quaternion_derivative(x.q_BI, w),
         omega_BI_B=omega_dot,
-        deflection=actuator_rate(veh.actuators, x.deflection, u.deflection_command),
+        deflection=actuator_rate(veh.actuators, x.deflection, u.deflection_command, locked),
     )
     return xdot, out
 
 
-def perturbation_acceleration_B(t, p: PlantParams, out: FlightOutputs):
-    """Body angular acceleration (rad/s^2) that realises ``p.perturbation`` (eq. 16)."""
+def perturbation_acceleration_B(t, p: PlantParams, out: FlightOutputs, deflection=None):
+    """Body angular acceleration (rad/s^2) that realises ``p.perturbation`` (eq. 16).
+
+    ``deflection``: the deflections as the aerodynamics see them (after a loss of
+    effectiveness); default the surfaces' positions ``out.deflection``."""
     from rlvsim.control.attitude_model import attitude_model  # the paper's model of the plant itself
 
     d = p.perturbation
     f, g = attitude_model(p.vehicle, out)
     dist = d.d_bias + d.d_amplitude * jnp.sin(d.d_frequency * t)
-    extra = d.f_scale * f + (d.g_scale[:, None] * g) @ out.deflection + dist
-    return jnp.linalg.solve(euler_kinematics_matrix(out.roll, out.pitch), extra)
+    u = out.deflection if deflection is None else deflection
+    extra = d.f_scale * f + la.mv(d.g_scale[:, None] * g, u) + dist
+    return euler_rates_to_body(out.roll, out.pitch, extra)
 
 
 def state_is_valid(x: PlantState, out: FlightOutputs):

@@ -85,3 +85,13 @@ def euler_kinematics_matrix(roll, pitch):
         [0.0, cf, -sf],
         [0.0, sf * sec, cf * sec],
     ])
+
+
+def euler_rates_to_body(roll, pitch, v):
+    """``L(phi, theta)^-1 @ v`` in closed form: body components of Euler-angle rates
+    (or accelerations) ``v`` (the inverse of eq. 14: ``p = phidot - sin(theta) psidot``,
+    ``q = cos(phi) thetadot + sin(phi) cos(theta) psidot``,
+    ``r = -sin(phi) thetadot + cos(phi) cos(theta) psidot``)."""
+    sf, cf = jnp.sin(roll), jnp.cos(roll)
+    st, ct = jnp.sin(pitch), jnp.cos(pitch)
+    return jnp.stack([v[0] - st * v[2], cf * v[1] + sf * ct * v[2], -sf * v[1] + cf * ct * v[2]])

@@ -61,6 +61,8 @@ from typing import NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
+from rlvsim.environment.tables import interp, segment_index
+
 __all__ = [
     "ALTITUDE_MIN_M",
     "ALTITUDE_MAX_M",
@@ -279,7 +281,7 @@ _SMU = _pchip_slopes(_ZU, _MU)
 def _lower(z):
     """(T [K], p [Pa], rho [kg/m^3], a [m/s]) of the layered model, jnp, geometric z [m]."""
     h = _R0 * z / (_R0 + z)
-    i = jnp.clip(jnp.searchsorted(jnp.asarray(_HB), h, side="right") - 1, 0, len(_HB) - 1)
+    i = jnp.sum(h[..., None] >= jnp.asarray(_HB[1:]), axis=-1)  # the layer: compare with every base (tables.py)
     hb = jnp.asarray(_HB)[i]
     tb = jnp.asarray(_TB)[i]
     pb = jnp.asarray(_PB)[i]
@@ -292,7 +294,7 @@ def _lower(z):
     p_grad = pb * jnp.exp(-jnp.asarray(_EXPONENT)[i] * jnp.log1p(lb_safe * dh / tb))
     p_iso = pb * jnp.exp(-_G0 * _M0 * dh / (_R_STAR * tb))  # eq. 33b
     p = jnp.where(jnp.asarray(_ISO)[i], p_iso, p_grad)
-    ratio = jnp.interp(z, jnp.asarray(_Z_MRATIO), jnp.asarray(_MRATIO))  # Table 8
+    ratio = interp(z, _Z_MRATIO, _MRATIO)  # Table 8
     temperature = t_m * ratio  # eq. 22: kinetic temperature
     rho = p * _M0 / (_R_STAR * t_m)  # eq. 42
     a = jnp.sqrt(_GAMMA * _R_STAR * t_m / _M0)  # eq. 50
@@ -302,11 +304,10 @@ def _lower(z):
 def _upper(z):
     """(T [K], p [Pa], rho [kg/m^3], a [m/s]) of the extension above 86 km, jnp."""
     zu = jnp.asarray(_ZU)
-    n = _ZU.shape[0]
     z_end = _ZU[-1]
     z_in = jnp.where(z <= z_end, z, z_end)
     beyond = jnp.where(z > z_end, z - z_end, 0.0)
-    i = jnp.clip(jnp.searchsorted(zu, z_in, side="right") - 1, 0, n - 2)
+    i = segment_index(z_in, zu)
     z0 = zu[i]
     dz = jnp.asarray(_DZU)[i]
     t = (z_in - z0) / dz

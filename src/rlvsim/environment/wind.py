@@ -11,6 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from rlvsim._pytree import pytree_dataclass
+from rlvsim.environment.tables import interp
 
 
 @pytree_dataclass
@@ -45,4 +46,4 @@ def wind_profile(altitudes, velocity_ned) -> WindProfile:
 
 def wind_ned(wind: WindProfile, altitude):
     """Wind velocity (m/s) in NED axes at ``altitude`` (m)."""
-    return jnp.stack([jnp.interp(altitude, wind.altitudes, wind.velocity_ned[:, k]) for k in range(3)])
+    return interp(altitude, wind.altitudes, wind.velocity_ned.T)

@@ -10,7 +10,7 @@ import jax
 import jax.numpy as jnp
 
 from rlvsim._pytree import replace
-from rlvsim.dynamics.rigid_body import PlantInput, PlantParams, PlantState, actuator_ideal_update, evaluate
+from rlvsim.dynamics.rigid_body import PlantInput, PlantParams, PlantState, actuator_update, evaluate
 
 
 def _axpy(a, dx, x):
@@ -19,7 +19,7 @@ def _axpy(a, dx, x):
 
 def rk4_step(t, x: PlantState, u: PlantInput, p: PlantParams, dt):
     """One RK4 step of ``dt`` s from ``(t, x)``; returns the new state and the outputs at ``t``."""
-    x = replace(x, deflection=actuator_ideal_update(p.vehicle.actuators, x.deflection, u.deflection_command, dt))
+    x = replace(x, deflection=actuator_update(p, t, x.deflection, u.deflection_command, dt))
     k1, out = evaluate(t, x, u, p)
     k2, _ = evaluate(t + 0.5 * dt, _axpy(0.5 * dt, k1, x), u, p)
     k3, _ = evaluate(t + 0.5 * dt, _axpy(0.5 * dt, k2, x), u, p)
@@ -27,5 +27,5 @@ def rk4_step(t, x: PlantState, u: PlantInput, p: PlantParams, dt):
     incr = jax.tree_util.tree_map(lambda a, b, c, d: (a + 2.0 * b + 2.0 * c + d) / 6.0, k1, k2, k3, k4)
     x_new = _axpy(dt, incr, x)
     q = x_new.q_BI
-    x_new = replace(x_new, q_BI=q / jnp.sqrt(q @ q))
+    x_new = replace(x_new, q_BI=q / jnp.sqrt(jnp.sum(q * q)))
     return x_new, out

@@ -15,6 +15,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
+from rlvsim import linalg3 as la
 from rlvsim._pytree import pytree_dataclass, replace
 from rlvsim.dynamics.rotations import euler_kinematics_matrix
 
@@ -43,7 +44,7 @@ class Sensor:
         noisy = replace(
             meas, roll=meas.roll + n_att[0], pitch=meas.pitch + n_att[1], yaw=meas.yaw + n_att[2],
             omega_BI_B=meas.omega_BI_B + n_rate,
-            euler_rates=meas.euler_rates + euler_kinematics_matrix(meas.roll, meas.pitch) @ n_rate)
+            euler_rates=meas.euler_rates + la.mv(euler_kinematics_matrix(meas.roll, meas.pitch), n_rate))
         n = self.delay_samples + 1
         buffer = jax.tree_util.tree_map(lambda b, a: b.at[idx % n].set(a), buffer, noisy)
         # the oldest entry: written delay_samples samples ago (the first samples repeat the initial one)

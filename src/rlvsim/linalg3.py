@@ -1,0 +1,116 @@
+"""Closed-form algebra on 3-vectors and 3x3 matrices, written as elementwise code.
+
+The engine's inner loop works on tiny arrays. On a CPU, XLA turns ``A @ x`` into a
+call to a matrix kernel and ``jnp.linalg.solve`` or ``svd`` into LAPACK calls, each
+with a fixed cost far above its arithmetic, and under ``vmap`` the LAPACK calls are
+looped over the batch. Written as broadcasts, products and sums instead, the same
+operations fuse with their neighbours into a few loop kernels. (Writing them out as
+slices and additions is slower: XLA then fuses so much that it recomputes shared
+intermediate values in every consumer; the sums keep them materialised.) Results agree with
+the library routines to round-off (tests/test_linalg3.py).
+
+All functions take arrays whose last axes are the vector (3,) or matrix (3, 3)
+axes; they work unchanged under ``jit``, ``vmap`` and ``grad``.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+__all__ = ["mv", "mtv", "mm", "dot", "cross", "det", "inv", "solve", "sym_eigvals", "singular_values",
+           "regularised_solve"]
+
+
+def mv(A, x):
+    """``A @ x``."""
+    return jnp.sum(A * x[..., None, :], axis=-1)
+
+
+def mtv(A, x):
+    """``A.T @ x``."""
+    return jnp.sum(A * x[..., :, None], axis=-2)
+
+
+def mm(A, B):
+    """``A @ B``."""
+    return jnp.sum(A[..., :, :, None] * B[..., None, :, :], axis=-2)
+
+
+def dot(a, b):
+    return jnp.sum(a * b, axis=-1)
+
+
+def cross(a, b):
+    return jnp.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
+                      a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+                      a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
+
+
+def _adjugate(A):
+    c0 = cross(A[..., 1, :], A[..., 2, :])
+    c1 = cross(A[..., 2, :], A[..., 0, :])
+    c2 = cross(A[..., 0, :], A[..., 1, :])
+    return jnp.stack([c0, c1, c2], axis=-1)  # columns are the cofactor rows
+
+
+def det(A):
+    return dot(A[..., 0, :], cross(A[..., 1, :], A[..., 2, :]))
+
+
+def inv(A):
+    """Inverse by the adjugate (no pivoting: for well-conditioned 3x3 matrices)."""
+    return _adjugate(A) / det(A)[..., None, None]
+
+
+def solve(A, b):
+    """``A^-1 b`` by Cramer's rule."""
+    return mv(_adjugate(A), b) / det(A)[..., None]
+
+
+def sym_eigvals(S):
+    """Eigenvalues of a symmetric 3x3 matrix, descending (closed form, trigonometric).
+
+    Smith's method: ``S = q I + p B`` with ``det(B) / 2 = cos(3 phi)``.
+    """
+    s00, s11, s22 = S[..., 0, 0], S[..., 1, 1], S[..., 2, 2]
+    s01, s02, s12 = S[..., 0, 1], S[..., 0, 2], S[..., 1, 2]
+    q = (s00 + s11 + s22) / 3.0
+    p1 = s01 * s01 + s02 * s02 + s12 * s12
+    d0, d1, d2 = s00 - q, s11 - q, s22 - q
+    p2 = d0 * d0 + d1 * d1 + d2 * d2 + 2.0 * p1
+    p = jnp.sqrt(p2 / 6.0)
+    safe_p = jnp.where(p > 0.0, p, 1.0)
+    I = jnp.eye(3, dtype=S.dtype)
+    B = (S - q[..., None, None] * I) / safe_p[..., None, None]
+    r = jnp.clip(det(B) / 2.0, -1.0, 1.0)
+    phi = jnp.arccos(r) / 3.0
+    l1 = q + 2.0 * p * jnp.cos(phi)
+    l3 = q + 2.0 * p * jnp.cos(phi + 2.0 * jnp.pi / 3.0)
+    l2 = 3.0 * q - l1 - l3
+    degenerate = p <= 0.0
+    return jnp.stack([jnp.where(degenerate, q, l1), jnp.where(degenerate, q, l2),
+                      jnp.where(degenerate, q, l3)], axis=-1)
+
+
+def singular_values(M):
+    """Singular values of a 3x3 matrix, descending: square roots of eig(M^T M).
+
+    Accurate relative to the largest one (absolute error ~ eps sigma_max^2 / sigma),
+    which is what a condition test against ``sigma_max`` needs.
+    """
+    MtM = mm(jnp.swapaxes(M, -1, -2), M)
+    return jnp.sqrt(jnp.maximum(sym_eigvals(MtM), 0.0))
+
+
+def regularised_solve(M, rhs, rel_threshold):
+    """Solve ``M u = rhs``; if ``sigma_min < rel_threshold sigma_max`` use Tikhonov
+    regularisation with ``lambda = rel_threshold sigma_max``:
+    ``u = (M^T M + lambda^2 I)^-1 M^T rhs``. Returns ``(u, regularised)``."""
+    sv = singular_values(M)
+    ill = sv[..., 2] < rel_threshold * sv[..., 0]
+    lam = jnp.where(ill, rel_threshold * sv[..., 0], 0.0)
+    MtM = mm(jnp.swapaxes(M, -1, -2), M)
+    reg = MtM + (lam * lam)[..., None, None] * jnp.eye(3, dtype=M.dtype)
+    u_reg = solve(reg, mtv(M, rhs))
+    u_direct = solve(jnp.where(ill[..., None, None], jnp.eye(3, dtype=M.dtype), M), rhs)
+    return jnp.where(ill[..., None], u_reg, u_direct), ill
