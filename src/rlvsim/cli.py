@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Optional
 
+import numpy as np
 import typer
 from rich.console import Console
 from rich.table import Table
@@ -15,8 +16,18 @@ app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="rlvsim: reentry RLV attitude control, verified 6-DoF simulation.")
 verify_app = typer.Typer(no_args_is_help=True, help="Verify the simulator against reference data.")
 app.add_typer(verify_app, name="verify")
+campaign_app = typer.Typer(no_args_is_help=True, help="Dispersion campaigns: run, replay a run, report.")
+app.add_typer(campaign_app, name="campaign")
 console = Console()
 err_console = Console(stderr=True)
+
+
+@app.callback()
+def _main():
+    """rlvsim: reentry RLV attitude control, verified 6-DoF simulation."""
+    from rlvsim._cache import enable_compilation_cache
+
+    enable_compilation_cache()  # compiled programs persist across commands ($RLVSIM_CACHE_DIR)
 
 
 def _fail(message: str, code: int = 2):
@@ -104,6 +115,9 @@ def list_command():
     console.print("[bold]vehicles:[/] " + ", ".join(available_vehicles()))
     console.print("[bold]scenarios:[/] " + ", ".join(shipped_scenarios()))
     console.print("[bold]NESC check cases:[/] nesc_case_01 .. nesc_case_10 (`rlvsim verify nesc`)")
+    from rlvsim.campaign.spec import shipped_campaigns
+
+    console.print("[bold]campaigns:[/] " + ", ".join(shipped_campaigns()))
 
 
 def _fmt(x: float) -> str:
@@ -158,6 +172,98 @@ def verify_nesc(
         raise typer.Exit(1)
     console.print(f"[green]all verified variables ({len(ASSERTED_VARIABLES)} per case, where the NASA data has them) "
                   "inside the NASA tools' spread[/]")
+
+
+@campaign_app.command("run")
+def campaign_run(
+    file: str = typer.Argument(..., help="Campaign file: a TOML path or a shipped name (see `rlvsim list`)."),
+    store: Path = typer.Option(..., "--store", help="Zarr store to create, or to resume."),
+    runs: Optional[int] = typer.Option(None, "--runs", help="Number of runs (overrides the file's)."),
+    workers: Optional[int] = typer.Option(None, "--workers",
+                                          help="Local Dask worker processes (default: CPU count; 0: in this process)."),
+    chunk_size: Optional[int] = typer.Option(None, "--chunk-size", help="Runs per vmapped chunk (default: the file's)."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Address of an existing Dask scheduler."),
+    metrics_only: bool = typer.Option(False, "--metrics-only", help="Store no histories, whatever the file says."),
+):
+    """Run a dispersion campaign into a Zarr store; rerun the same command to resume it."""
+    from rlvsim.campaign.execute import run_campaign
+    from rlvsim.campaign.spec import load_campaign
+
+    try:
+        campaign = load_campaign(file, runs=runs, metrics_only=metrics_only)
+        console.print(f"campaign {campaign.name}: {campaign.runs} runs x {len(campaign.controllers)} controller(s) "
+                      f"of {campaign.scenario.name}, {len(campaign.draws)} draws per run")
+        summary = run_campaign(campaign, store, workers=workers, chunk_size=chunk_size, scheduler=scheduler)
+    except InputError as exc:
+        _fail(str(exc))
+    total = summary.runs * len(summary.controllers)
+    console.print(f"{summary.chunks_computed} chunk(s) computed, {summary.chunks_skipped} already in the store, "
+                  f"{summary.wall_s:.1f} s; {summary.completed}/{total} runs completed, "
+                  f"{summary.successes}/{total} met the criteria; store: {summary.store}")
+
+
+@campaign_app.command("replay")
+def campaign_replay(
+    store: Path = typer.Argument(..., help="Campaign store."),
+    run: int = typer.Argument(..., help="Run index (0-based)."),
+    controller: Optional[str] = typer.Option(None, "--controller", "-c", help="Controller (default: the first)."),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Write the run's time series to DIR as NetCDF."),
+):
+    """Rerun one run of a store alone and check that it reproduces the stored metrics exactly."""
+    from rlvsim.campaign.replay import COMPARED, replay_dataset, replay_run
+
+    try:
+        rep = replay_run(store, run, controller)
+    except InputError as exc:
+        _fail(str(exc))
+    table = Table(title=f"run {rep.run} ({rep.controller}): stored vs replayed", title_justify="left")
+    for col in ("quantity", "stored", "replayed", ""):
+        table.add_column(col)
+    for k in COMPARED:
+        if k in ("draw_value", "parameter_value"):
+            continue
+        a, b = np.atleast_1d(rep.stored[k]), np.atleast_1d(rep.replayed[k])
+        same = np.array_equal(a, b, equal_nan=True)
+        table.add_row(k, " ".join(f"{v:.10g}" for v in a), " ".join(f"{v:.10g}" for v in b),
+                      "[green]identical[/]" if same else "[red]DIFFERENT[/]")
+    console.print(table)
+    same_draws = all(k not in rep.mismatches for k in ("draw_value", "parameter_value"))
+    console.print(f"draws and applied parameters: {'identical' if same_draws else 'DIFFERENT'}")
+    if out is not None:
+        from rlvsim.campaign.store import CampaignStore
+
+        out.mkdir(parents=True, exist_ok=True)
+        name = CampaignStore.open(store).attrs["campaign"]
+        path = out / f"{name}_run{rep.run}_{rep.controller}.nc"
+        replay_dataset(rep, name).to_netcdf(path, engine="netcdf4")
+        console.print(f"wrote {path}")
+    if not rep.identical:
+        console.print(f"[red]replay differs from the store in: {', '.join(rep.mismatches)}[/]")
+        raise typer.Exit(1)
+    console.print("[green]the replay reproduces the stored run exactly[/]")
+
+
+@campaign_app.command("report")
+def campaign_report(
+    store: Path = typer.Argument(..., help="Campaign store."),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Output folder (default: STORE_report)."),
+):
+    """Summary statistics, success rate, envelopes, histograms and worst runs (CSV, PNG, HTML)."""
+    from rlvsim.analysis.campaign_report import write_campaign_report
+
+    out = out if out is not None else store.with_name(store.name + "_report")
+    try:
+        paths = write_campaign_report(store, out)
+    except InputError as exc:
+        _fail(str(exc))
+    import pandas as pd
+
+    success = pd.read_csv(paths["success"])
+    for row in success.itertuples(index=False):
+        console.print(f"{row.controller}: {row.successes}/{row.runs} runs met the criteria "
+                      f"({100 * row.success_rate:.1f} %, 95 % interval {100 * row.success_rate_low95:.1f}-"
+                      f"{100 * row.success_rate_high95:.1f} %)")
+    console.print(f"wrote {', '.join(p.name for p in paths.values())} to {out}")
 
 
 def main():  # pragma: no cover

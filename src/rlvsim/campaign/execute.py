@@ -1,0 +1,187 @@
+"""Running a campaign: chunks of vmapped runs on Dask, written to the store as they finish.
+
+The driver (this process) opens or creates the store, lists the chunks still to
+compute, submits each as a Dask task (``compute_chunk``) and writes every result to
+the store as it arrives; it is the store's only writer. Workers compile the
+campaign kernel once per process (``kernel_for``) and, with the persistent
+compilation cache, usually load it instead of compiling. A worker lost mid-run is
+replaced by Dask's nanny and its chunk recomputed elsewhere (``retries``); the
+results do not depend on where a chunk runs.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from rlvsim.campaign.spec import Campaign
+from rlvsim.campaign.store import CampaignStore
+from rlvsim.config import InputError
+
+R2D = 180.0 / math.pi
+
+
+def compute_chunk(payload_json: str, controller: str, start: int, stop: int, pad_to: int) -> dict:
+    """Fly runs ``start .. stop - 1`` of a campaign with ``controller``; the store's arrays out.
+
+    Pure function of its arguments: any process computes the same numbers.
+    """
+    from rlvsim._cache import enable_compilation_cache
+    from rlvsim.campaign.draws import draws_si, in_file_units
+    from rlvsim.campaign.kernel import chunk_metrics, history_stride, kernel_for, success_of
+
+    enable_compilation_cache()
+    kernel = kernel_for(payload_json, controller)
+    campaign = kernel.campaign
+    runs = np.arange(start, stop)
+    values = draws_si(campaign, runs)
+    rec = kernel(values, runs, pad_to)
+    metrics = chunk_metrics(rec, campaign.spec.output.metrics_start, kernel.deflection_limit_deg)
+    status = rec["status"].astype(np.int8)
+    result = {
+        "draw_value": in_file_units(campaign, values),
+        "parameter_value": rec["applied"],
+        "status": status,
+        "t_fail_s": np.where(status == 0, np.nan, rec["t_fail"]),
+        "success": success_of(campaign, status, metrics).astype(np.int8),
+        "n_regularised": rec["n_regularised"].astype(np.int64),
+        **metrics,
+    }
+    if campaign.spec.output.history_interval is not None:
+        k = history_stride(campaign)
+        ok = rec["ok"].astype(bool)[..., None]
+        result["error_deg"] = np.where(ok, rec["error"] * R2D, np.nan)[:, ::k]
+        result["deflection_deg"] = np.where(ok, rec["deflection"] * R2D, np.nan)[:, ::k]
+    return result
+
+
+@dataclass
+class CampaignSummary:
+    store: str
+    runs: int
+    controllers: list[str]
+    chunks_computed: int
+    chunks_skipped: int
+    wall_s: float
+    completed: int
+    successes: int
+
+
+class _Progress:
+    """A rich progress bar: runs done, runs/s and time left."""
+
+    def __init__(self, total: int, done: int, enabled: bool):
+        self.enabled = enabled and total > 0
+        self.total, self.done = total, done
+        self.t0 = time.perf_counter()
+        self.done0 = done
+        if self.enabled:
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+            self.bar = Progress(TextColumn("[bold]campaign"), BarColumn(), MofNCompleteColumn(),
+                                TextColumn("runs"), TextColumn("{task.fields[rate]}"), TextColumn("left"),
+                                TimeRemainingColumn())
+            self.task = self.bar.add_task("runs", total=total, completed=done, rate="")
+            self.bar.start()
+
+    def advance(self, n: int):
+        self.done += n
+        if self.enabled:
+            dt = time.perf_counter() - self.t0
+            rate = (self.done - self.done0) / dt if dt > 0 else 0.0
+            self.bar.update(self.task, completed=self.done, rate=f"{rate:.1f} runs/s")
+
+    def close(self):
+        if self.enabled:
+            self.bar.stop()
+
+
+def run_campaign(campaign: Campaign, store_path, *, workers: int | None = None, chunk_size: int | None = None,
+                 scheduler: str | None = None, progress: bool = True,
+                 on_chunk: Callable[[int], None] | None = None) -> CampaignSummary:
+    """Run (or resume) ``campaign`` into the store at ``store_path``.
+
+    ``workers``: processes of the local Dask cluster (default: the CPU count; 0 runs the
+    chunks in this process, without Dask). ``scheduler``: address of an existing Dask
+    scheduler (then ``workers`` is not used). ``chunk_size``: runs per chunk (default:
+    the campaign file's; a store keeps the chunk size it was created with).
+    ``on_chunk(n_written)`` is called after each chunk is written (tests use it).
+    """
+    t0 = time.perf_counter()
+    requested = chunk_size if chunk_size is not None else campaign.spec.campaign.chunk_size
+    if requested < 1:
+        raise InputError(f"--chunk-size: {requested} is out of range; allowed: >= 1")
+    if workers is not None and workers < 0:
+        raise InputError(f"--workers: {workers} is out of range; allowed: >= 0 (0: in this process)")
+    store = CampaignStore.open_or_create(store_path, campaign, requested)
+    pending = store.pending()
+    n_all = len(store.controllers) * store.n_chunks()
+    runs_of = {k: store.chunk_runs(k) for _, k in pending}
+    done_runs = int(store.done().sum())
+    bar = _Progress(len(store.controllers) * store.runs, done_runs, progress)
+    payload = store.payload_json
+    written = 0
+
+    def write(c, k, result):
+        nonlocal written
+        store.write_chunk(c, k, result)
+        written += 1
+        a, b = runs_of[k]
+        bar.advance(b - a)
+        if on_chunk is not None:
+            on_chunk(written)
+
+    try:
+        if pending and workers == 0 and scheduler is None:
+            for c, k in pending:
+                a, b = runs_of[k]
+                write(c, k, compute_chunk(payload, store.controllers[c], a, b, store.chunk_size))
+        elif pending:
+            _run_on_dask(store, pending, runs_of, payload, workers, scheduler, write)
+    finally:
+        bar.close()
+    ds = store.dataset()
+    status = ds["status"].values
+    summary = CampaignSummary(store=str(store.path), runs=store.runs, controllers=store.controllers,
+                              chunks_computed=written, chunks_skipped=n_all - len(pending),
+                              wall_s=time.perf_counter() - t0, completed=int((status == 0).sum()),
+                              successes=int((ds["success"].values == 1).sum()))
+    ds.close()
+    return summary
+
+
+def _run_on_dask(store, pending, runs_of, payload, workers, scheduler, write):
+    from distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    if scheduler is None:
+        n = workers if workers is not None else (os.cpu_count() or 1)
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                               silence_logs=40)
+        client = Client(cluster)
+    else:
+        try:
+            client = Client(scheduler, timeout=30)
+        except OSError as exc:
+            raise InputError(f"--scheduler: cannot reach a Dask scheduler at {scheduler!r} ({exc})") from None
+    try:
+        futures = {}
+        for c, k in pending:
+            a, b = runs_of[k]
+            fut = client.submit(compute_chunk, payload, store.controllers[c], a, b, store.chunk_size,
+                                key=f"rlvsim-chunk-{store.attrs['fingerprint'][:16]}-{c}-{k}", retries=3,
+                                pure=False)
+            futures[fut.key] = (fut, c, k)
+        for fut in as_completed([f for f, _, _ in futures.values()]):
+            _, c, k = futures.pop(fut.key)
+            write(c, k, fut.result())
+            fut.release()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()

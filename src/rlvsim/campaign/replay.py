@@ -1,0 +1,85 @@
+"""Replaying one run of a campaign store, alone, and checking it against the store."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from rlvsim.campaign.store import CampaignStore
+from rlvsim.config import InputError
+
+R2D = 180.0 / math.pi
+
+#: the store's per-run arrays a replay must reproduce exactly
+COMPARED = ("draw_value", "parameter_value", "status", "t_fail_s", "success", "n_regularised",
+            "max_abs_error_deg", "rms_error_deg", "max_abs_deflection_deg", "time_at_limit_s")
+
+
+@dataclass
+class Replay:
+    run: int
+    controller: str
+    stored: dict
+    replayed: dict
+    records: dict  # the run's time series at the scenario's output interval (SI)
+
+    @property
+    def mismatches(self) -> list[str]:
+        return [k for k in COMPARED if not np.array_equal(np.asarray(self.stored[k]), np.asarray(self.replayed[k]),
+                                                          equal_nan=True)]
+
+    @property
+    def identical(self) -> bool:
+        return not self.mismatches
+
+
+def replay_run(store_path, run: int, controller: str | None = None) -> Replay:
+    """Rerun run ``run`` of a store by itself (a batch of one, padded) and read its stored values."""
+    from rlvsim.campaign.execute import compute_chunk
+    from rlvsim.campaign.kernel import MIN_LANES, kernel_for
+
+    store = CampaignStore.open(store_path)
+    if not 0 <= run < store.runs:
+        raise InputError(f"RUN: {run} is out of range; allowed: 0..{store.runs - 1}")
+    if controller is None:
+        controller = store.controllers[0]
+    if controller not in store.controllers:
+        raise InputError(f"--controller: {controller!r} is not in this campaign; allowed: "
+                         f"{', '.join(store.controllers)}")
+    c = store.controllers.index(controller)
+    if not store.done()[c, run]:
+        raise InputError(f"RUN: run {run} ({controller}) has not been computed yet; resume the campaign first")
+    stored = {k: np.asarray(store.group[k][c, run]) for k in COMPARED}
+    replayed = {k: v[0] for k, v in compute_chunk(store.payload_json, controller, run, run + 1, MIN_LANES).items()
+                if k in COMPARED}
+    kernel = kernel_for(store.payload_json, controller)
+    from rlvsim.campaign.draws import draws_si
+
+    rec = kernel(draws_si(kernel.campaign, [run]), np.array([run]), MIN_LANES)
+    records = {k: (v if k == "t" else v[0]) for k, v in rec.items()}
+    return Replay(run=run, controller=controller, stored=stored, replayed=replayed, records=records)
+
+
+def replay_dataset(rep: Replay, campaign_name: str):
+    """The replayed run's time series as an xarray Dataset (degrees)."""
+    import xarray as xr
+
+    r = rep.records
+    ok = np.asarray(r["ok"], dtype=bool)
+    t = np.asarray(r["t"])[ok]
+    ch = ["roll", "pitch", "yaw"]
+    ds = xr.Dataset(
+        {
+            "attitude": (("time", "channel"), r["attitude"][ok] * R2D, {"units": "deg"}),
+            "command": (("time", "channel"), r["command"][ok] * R2D, {"units": "deg"}),
+            "error": (("time", "channel"), r["error"][ok] * R2D, {"units": "deg",
+                                                                  "long_name": "tracking error, command - attitude"}),
+            "deflection": (("time", "surface"), r["deflection"][ok] * R2D, {"units": "deg"}),
+        },
+        coords={"time": ("time", t, {"units": "s"}), "channel": ch, "surface": ["aileron", "elevator", "rudder"]},
+        attrs={"campaign": campaign_name, "run": rep.run, "controller": rep.controller,
+               "status": int(rep.replayed["status"])},
+    )
+    return ds

@@ -1,0 +1,372 @@
+"""Campaign files (TOML): a base scenario, controllers, runs, seed, dispersions, faults.
+
+Everything is checked when the file loads: each dispersion's target exists and
+applies to the base scenario, its unit belongs to the target's dimension, its
+distribution's parameters are consistent, and every value it can produce lies in
+the target's allowed range (for a normal distribution: mean +- 6 sigma). A bad file
+raises one ``InputError`` naming each offending field (``dispersion[2].unit: ...``).
+See docs/campaigns.md for every key; ``rlvsim/campaigns/*.toml`` are examples.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from importlib import resources
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from pydantic import Field, model_validator
+
+from rlvsim.campaign.targets import TARGETS, targets_text
+from rlvsim.config import InputError, Q, Strict, load_toml, validate
+from rlvsim.units import UNITS
+from rlvsim.vehicle.model import SURFACES
+
+#: a normal distribution's support for range checks: mean +- NORMAL_SPAN sigma
+NORMAL_SPAN = 6.0
+#: the smallest probability mass a truncated normal may keep between its bounds
+MIN_TRUNCATED_MASS = 1e-9
+
+
+class DistributionSpec(Strict):
+    """``uniform`` (low, high), ``normal`` (mean, sigma) or ``truncated_normal``
+    (mean, sigma, low, high); every number in ``unit``."""
+
+    distribution: Literal["uniform", "normal", "truncated_normal"]
+    unit: str
+    low: float | None = None
+    high: float | None = None
+    mean: float = 0.0
+    sigma: float | None = Field(default=None, gt=0)
+
+    @model_validator(mode="after")
+    def _parameters(self):
+        d = self.distribution
+        needs = {"uniform": ("low", "high"), "normal": ("sigma",), "truncated_normal": ("sigma", "low", "high")}[d]
+        for key in needs:
+            if getattr(self, key) is None:
+                raise ValueError(f"{key}: required for a {d} distribution (it takes {', '.join(needs)})")
+        for key in ("low", "high", "sigma"):
+            if key not in needs and getattr(self, key) is not None:
+                raise ValueError(f"{key}: not a parameter of a {d} distribution (it takes {', '.join(needs)})")
+        if d == "uniform" and self.mean != 0.0:
+            raise ValueError("mean: not a parameter of a uniform distribution (it takes low, high)")
+        for key in ("low", "high", "mean", "sigma"):
+            v = getattr(self, key)
+            if v is not None and not math.isfinite(v):
+                raise ValueError(f"{key}: must be finite")
+        if "low" in needs and not self.low < self.high:
+            raise ValueError(f"low, high: low must be < high (got {self.low:g}, {self.high:g})")
+        if d == "truncated_normal":
+            from scipy.special import ndtr
+
+            mass = ndtr((self.high - self.mean) / self.sigma) - ndtr((self.low - self.mean) / self.sigma)
+            if not mass > MIN_TRUNCATED_MASS:
+                raise ValueError(f"low, high: the bounds keep {mass:.3g} of the normal's probability "
+                                 f"(mean {self.mean:g}, sigma {self.sigma:g}); move them closer to the mean")
+        return self
+
+    def si(self, dimension: str, field: str) -> tuple[float, dict]:
+        """(factor to SI, the parameters in SI); the unit checked against ``dimension``."""
+        table = UNITS[dimension]
+        if self.unit not in table:
+            allowed = ", ".join(f'"{u}"' for u in table)
+            raise InputError(f"{field}.unit: {self.unit!r} is not a unit of {dimension} here; allowed: {allowed}")
+        k = table[self.unit]
+        return k, {key: (None if getattr(self, key) is None else getattr(self, key) * k)
+                   for key in ("low", "high", "mean", "sigma")}
+
+    def support(self) -> tuple[float, float]:
+        """The interval the draws lie in (file units; normal: mean +- 6 sigma)."""
+        if self.distribution == "normal":
+            return self.mean - NORMAL_SPAN * self.sigma, self.mean + NORMAL_SPAN * self.sigma
+        return self.low, self.high
+
+
+class DispersionSpec(DistributionSpec):
+    """A dispersed parameter. ``mode``: ``relative`` (value = nominal (1 + draw), draw
+    dimensionless, e.g. in ``"percent"``), ``offset`` (value = nominal + draw) or
+    ``absolute`` (value = draw); the last two in a unit of the target's dimension."""
+
+    target: str
+    mode: Literal["relative", "offset", "absolute"]
+
+
+class FaultSpec(Strict):
+    """An actuator fault: in a fraction ``probability`` of the runs, ``surface`` gets
+    stuck in place, or loses effectiveness (keeps a drawn fraction ``effectiveness``
+    of its aerodynamic effect), from a drawn ``onset`` time."""
+
+    surface: Literal["aileron", "elevator", "rudder"]
+    kind: Literal["stuck", "loss_of_effectiveness"]
+    probability: float = Field(default=1.0, gt=0.0, le=1.0)
+    onset: DistributionSpec
+    effectiveness: DistributionSpec | None = None
+
+    @model_validator(mode="after")
+    def _effectiveness(self):
+        if self.kind == "loss_of_effectiveness" and self.effectiveness is None:
+            raise ValueError("effectiveness: required for a loss_of_effectiveness fault (a distribution in 0..1)")
+        if self.kind == "stuck" and self.effectiveness is not None:
+            raise ValueError("effectiveness: not used by a stuck fault (the surface keeps its effect)")
+        return self
+
+
+class CampaignInfo(Strict):
+    name: str
+    description: str = ""
+    scenario: str
+    controllers: list[str] = ["cafhc"]
+    runs: int = Field(ge=1, le=10_000_000)
+    seed: int = Field(ge=0, lt=2**63)
+    chunk_size: int = Field(default=64, ge=1, le=65536)
+    duration: Q("time", gt=0, le=1e5) = None
+
+
+class OutputSection(Strict):
+    #: store each run's histories every this many seconds (absent: metrics only)
+    history_interval: Q("time", gt=0) = None
+    #: tracking-error metrics are taken over t >= metrics_start
+    metrics_start: Q("time", ge=0) = 2.0
+
+
+class CriteriaSection(Strict):
+    """A run succeeds when it completes and meets every criterion given here."""
+
+    max_abs_error: Q("angle", gt=0) = None
+    max_rms_error: Q("angle", gt=0) = None
+    max_abs_deflection: Q("angle", gt=0) = None
+    max_time_at_limit: Q("time", ge=0) = None
+
+
+class CampaignFile(Strict):
+    campaign: CampaignInfo
+    output: OutputSection = OutputSection()
+    criteria: CriteriaSection = CriteriaSection()
+    dispersion: list[DispersionSpec] = []
+    fault: list[FaultSpec] = []
+
+
+class Draw:
+    """One random number of a run: a dispersion's draw or a part of a fault."""
+
+    def __init__(self, name: str, unit: str, factor: float, kind: str, params: dict, spec=None,
+                 probability: float = 1.0):
+        self.name = name  # the column name in the store
+        self.unit = unit  # the file's unit of the draw
+        self.factor = factor  # file unit -> SI
+        self.kind = kind  # "uniform", "normal", "truncated_normal", "bernoulli"
+        self.params = params  # in SI
+        self.spec = spec  # the DispersionSpec (None for fault parts)
+        self.probability = probability
+
+
+class Campaign:
+    """A validated campaign: its file, its base scenario, and the list of draws."""
+
+    def __init__(self, spec: CampaignFile, raw: dict, base_dir: Path | None, source: str, runs: int | None = None):
+        from rlvsim.control.registry import controller_names
+        from rlvsim.scenario import load_scenario
+
+        self.spec = spec
+        self.raw = raw
+        self.source = source
+        self.base_dir = base_dir
+        c = spec.campaign
+        self.runs = int(runs) if runs is not None else c.runs
+        if not 1 <= self.runs <= 10_000_000:
+            raise InputError(f"runs: {self.runs} is out of range; allowed: 1..10000000")
+        scenario_ref = c.scenario
+        if base_dir is not None and scenario_ref.endswith(".toml") and (base_dir / scenario_ref).is_file():
+            scenario_ref = str((base_dir / scenario_ref).resolve())
+        try:
+            self.scenario = load_scenario(scenario_ref)
+        except InputError as exc:
+            raise InputError(f"{source}: campaign.scenario: {exc}") from None
+        self.scenario_path = str(Path(self.scenario.source).resolve())
+        if c.duration is not None:
+            self.scenario.spec = self.scenario.spec.model_copy(update={
+                "simulation": self.scenario.spec.simulation.model_copy(update={"duration": c.duration})})
+            sim = self.scenario.spec.simulation
+            k = c.duration / sim.output_interval
+            if abs(k - round(k)) > 1e-6 * max(1.0, k):
+                raise InputError(f"{source}: campaign.duration: must be a whole multiple of the scenario's "
+                                 f"output interval ({sim.output_interval:g} s)")
+        known = controller_names()
+        for i, name in enumerate(c.controllers):
+            if name not in known or name == "none":
+                raise InputError(f"{source}: campaign.controllers[{i}]: unknown controller {name!r}; "
+                                 f"allowed: {', '.join(n for n in known if n != 'none')}")
+        if not c.controllers or len(set(c.controllers)) != len(c.controllers):
+            raise InputError(f"{source}: campaign.controllers: give one or more distinct controllers")
+        if self.scenario.spec.cafhc is None:
+            raise InputError(f"{source}: campaign.scenario: {self.scenario.name!r} has no [cafhc] section: "
+                             "a campaign flies a closed loop")
+        out = spec.output
+        if out.history_interval is not None:
+            k = out.history_interval / self.scenario.spec.simulation.output_interval
+            if abs(k - round(k)) > 1e-6 * max(1.0, k) or round(k) < 1:
+                raise InputError(f"{source}: output.history_interval: must be a whole multiple of the scenario's "
+                                 f"output interval ({self.scenario.spec.simulation.output_interval:g} s)")
+        self.draws: list[Draw] = []
+        self._check_dispersions()
+        self._check_faults()
+
+    # ------------------------------------------------------------------ checks
+    def _check_dispersions(self):
+        from rlvsim.campaign.kernel import base_inputs
+
+        base = base_inputs(self.scenario, with_perturbation=True)
+        seen = set()
+        initial = self.scenario.spec.initial
+        for i, d in enumerate(self.spec.dispersion):
+            field = f"{self.source}: dispersion[{i}]"
+            if d.target not in TARGETS:
+                raise InputError(f"{field}.target: unknown target {d.target!r}; allowed: {targets_text()}")
+            if d.target in seen:
+                raise InputError(f"{field}.target: {d.target!r} is dispersed twice")
+            seen.add(d.target)
+            t = TARGETS[d.target]
+            if d.target == "initial.mach" and initial.mach is None or \
+                    d.target == "initial.airspeed" and initial.airspeed is None:
+                given = "mach" if initial.mach is not None else "airspeed" if initial.airspeed is not None else None
+                hint = f"; disperse initial.{given}" if given else ""
+                raise InputError(f"{field}.target: the base scenario does not give its speed as "
+                                 f"{d.target.split('.')[1]}{hint}")
+            dimension = "dimensionless" if d.mode == "relative" else t.dimension
+            factor, si = d.si(dimension, field)
+            nominal = float(np.asarray(t.get(base)))
+            if d.mode == "relative" and nominal == 0.0:
+                raise InputError(f"{field}.mode: {d.target} is 0 in the base scenario, so a relative dispersion "
+                                 "would not change it; use mode = \"offset\"")
+            lo, hi = (v * factor for v in d.support())
+            ends = [self._value(d.mode, nominal, lo), self._value(d.mode, nominal, hi)]
+            vmin, vmax = min(ends), max(ends)
+            if vmin < t.low or vmax > t.high:
+                span = "mean +- 6 sigma" if d.distribution == "normal" else "low..high"
+                raise InputError(
+                    f"{field}: {d.target} would reach {vmin:.6g}..{vmax:.6g} (SI, over {span}); allowed: "
+                    f"{t.low:.6g}..{t.high:.6g}" + ("; use a truncated_normal" if d.distribution == "normal" else ""))
+            self.draws.append(Draw(d.target, d.unit, factor, d.distribution, si, spec=d))
+        self._check_inertia(base)
+
+    @staticmethod
+    def _value(mode, nominal, draw):
+        return nominal * (1.0 + draw) if mode == "relative" else nominal + draw if mode == "offset" else draw
+
+    def _check_inertia(self, base):
+        """Every corner of the dispersed inertia components gives a physical tensor."""
+        names = ("vehicle.mass.Jxx", "vehicle.mass.Jyy", "vehicle.mass.Jzz", "vehicle.mass.Jxz")
+        ranges = []
+        for name in names:
+            t = TARGETS[name]
+            nominal = float(np.asarray(t.get(base)))
+            d = next((x for x in self.spec.dispersion if x.target == name), None)
+            if d is None:
+                ranges.append((nominal,))
+            else:
+                factor = UNITS["dimensionless" if d.mode == "relative" else t.dimension][d.unit]
+                ranges.append(tuple(self._value(d.mode, nominal, v * factor) for v in d.support()))
+        import itertools
+
+        for Jxx, Jyy, Jzz, Jxz in itertools.product(*ranges):
+            J = np.array([[Jxx, 0.0, -Jxz], [0.0, Jyy, 0.0], [-Jxz, 0.0, Jzz]])
+            eig = np.linalg.eigvalsh(J)
+            if eig.min() <= 0 or eig.sum() - 2 * eig.max() < -1e-9 * eig.sum():
+                raise InputError(
+                    f"{self.source}: dispersion of vehicle.mass.Jxx..Jxz: at Jxx={Jxx:.6g}, Jyy={Jyy:.6g}, "
+                    f"Jzz={Jzz:.6g}, Jxz={Jxz:.6g} kg*m2 the inertia tensor is not physical (principal moments "
+                    f"{np.round(eig, 3).tolist()}); narrow the dispersions")
+
+    def _check_faults(self):
+        surfaces = set()
+        for i, f in enumerate(self.spec.fault):
+            field = f"{self.source}: fault[{i}]"
+            if f.surface in surfaces:
+                raise InputError(f"{field}.surface: {f.surface} has a fault already (one per surface)")
+            surfaces.add(f.surface)
+            if self.scenario.vehicle.actuators is None:
+                raise InputError(f"{field}: the base vehicle has no actuators")
+            self.draws.append(Draw(f"fault.{f.surface}.active", "1", 1.0, "bernoulli", {}, probability=f.probability))
+            factor, si = f.onset.si("time", f"{field}.onset")
+            lo, hi = (v * factor for v in f.onset.support())
+            if lo < 0.0 and f.onset.distribution != "normal":
+                raise InputError(f"{field}.onset: the onset can be {lo:g} s; allowed: >= 0 s")
+            self.draws.append(Draw(f"fault.{f.surface}.onset", f.onset.unit, factor, f.onset.distribution, si))
+            if f.effectiveness is not None:
+                factor, si = f.effectiveness.si("dimensionless", f"{field}.effectiveness")
+                lo, hi = (v * factor for v in f.effectiveness.support())
+                if lo < 0.0 or hi > 1.0:
+                    raise InputError(f"{field}.effectiveness: draws would reach {lo:g}..{hi:g}; allowed: 0..1 "
+                                     "(use uniform or truncated_normal bounds inside 0..1)")
+                self.draws.append(Draw(f"fault.{f.surface}.effectiveness", f.effectiveness.unit, factor,
+                                       f.effectiveness.distribution, si))
+
+    # ------------------------------------------------------------------ identity
+    @property
+    def name(self) -> str:
+        return self.spec.campaign.name
+
+    @property
+    def controllers(self) -> list[str]:
+        return list(self.spec.campaign.controllers)
+
+    @property
+    def draw_names(self) -> list[str]:
+        return [d.name for d in self.draws]
+
+    def fingerprint(self) -> dict:
+        """What makes two campaigns the same campaign (for resuming a store)."""
+        return {"file": self.spec.model_dump(mode="json"), "runs": self.runs,
+                "scenario": self.scenario.spec.model_dump(mode="json")}
+
+    def fingerprint_hash(self) -> str:
+        text = json.dumps(self.fingerprint(), sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()
+
+    def to_payload(self) -> dict:
+        """A JSON-able description from which ``campaign_from_payload`` rebuilds the campaign
+        (workers, replay)."""
+        return {"raw": self.raw, "base_dir": None if self.base_dir is None else str(self.base_dir),
+                "source": self.source, "runs": self.runs}
+
+
+def campaign_from_dict(data: dict, base_dir: Path | None = None, source: str = "campaign",
+                       runs: int | None = None) -> Campaign:
+    return Campaign(validate(CampaignFile, data, source), data, base_dir=base_dir, source=source, runs=runs)
+
+
+def campaign_from_payload(payload: dict) -> Campaign:
+    base = payload["base_dir"]
+    return campaign_from_dict(payload["raw"], base_dir=None if base is None else Path(base),
+                              source=payload["source"], runs=payload["runs"])
+
+
+def shipped_campaigns() -> list[str]:
+    d = resources.files("rlvsim") / "campaigns"
+    return sorted(p.name[:-5] for p in d.iterdir() if p.name.endswith(".toml"))
+
+
+def resolve_campaign_path(name_or_path: str | Path) -> Path:
+    p = Path(name_or_path)
+    if p.is_file():
+        return p
+    candidate = resources.files("rlvsim") / "campaigns" / f"{name_or_path}.toml"
+    if candidate.is_file():
+        return Path(str(candidate))
+    raise InputError(f"campaign: {str(name_or_path)!r} is neither a file nor a shipped campaign; "
+                     f"shipped: {', '.join(shipped_campaigns())}")
+
+
+def load_campaign(name_or_path: str | Path, runs: int | None = None, metrics_only: bool = False) -> Campaign:
+    """Load and check a campaign file (a path, or a shipped name such as ``case2_dispersed``).
+
+    ``runs`` overrides the file's number of runs; ``metrics_only`` drops its histories."""
+    path = resolve_campaign_path(name_or_path)
+    data = load_toml(path)
+    if metrics_only and isinstance(data.get("output"), dict):
+        data = {**data, "output": {k: v for k, v in data["output"].items() if k != "history_interval"}}
+    return campaign_from_dict(data, base_dir=path.parent.resolve(), source=str(path), runs=runs)
