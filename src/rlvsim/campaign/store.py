@@ -84,7 +84,7 @@ class CampaignStore:
     @classmethod
     def open(cls, path) -> "CampaignStore":
         path = Path(path)
-        if not (path / "zarr.json").is_file():
+        if not ((path / ".zgroup").is_file() or (path / "zarr.json").is_file()):
             raise InputError(f"{path}: no campaign store there")
         return cls(path)
 
@@ -219,5 +219,5 @@ def _create(path: Path, campaign: Campaign, chunk_size: int):
     path.parent.mkdir(parents=True, exist_ok=True)
     # every chunk is written with its fill value (-1: not run, NaN), so a fresh store reads back
     # exactly what it says and a finished one has no missing chunk files
-    ds.to_zarr(str(tmp), mode="w", consolidated=False, zarr_format=3)
+    ds.to_zarr(str(tmp), mode="w", consolidated=False, zarr_format=2)
     os.rename(tmp, path)

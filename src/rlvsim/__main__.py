@@ -1,0 +1,5 @@
+"""``python -m rlvsim``: the command line."""
+
+from rlvsim.cli import app
+
+app(prog_name="rlvsim")
