@@ -62,7 +62,6 @@ def run_command(
     if controller != "none":
         fig = result.plot()
         fig.savefig(out / f"{sc.name}_{controller}.png", dpi=120)
-        fig.savefig(out / f"{sc.name}_{controller}.pdf")
     style = "green" if result.completed else "yellow"
     when = "" if result.completed else f" at t = {result.t_fail:.4f} s"
     console.print(f"[{style}]{result.status.description}{when}[/]; wrote {path}")
@@ -264,6 +263,30 @@ def campaign_report(
                       f"({100 * row.success_rate:.1f} %, 95 % interval {100 * row.success_rate_low95:.1f}-"
                       f"{100 * row.success_rate_high95:.1f} %)")
     console.print(f"wrote {', '.join(p.name for p in paths.values())} to {out}")
+
+
+@app.command("bench")
+def bench_command(
+    json_file: Optional[Path] = typer.Option(None, "--json", help="Write the report as JSON to FILE."),
+    quick: bool = typer.Option(False, "--quick", help="Small, short workloads (a smoke test)."),
+    only: Optional[list[str]] = typer.Option(None, "--only", help="Run only this workload (repeatable)."),
+):
+    """Benchmarks: plant, closed loop warm and cold, campaign throughput, peers (JSBSim, NumPy, SciPy)."""
+    import sys
+
+    root = Path(__file__).resolve().parents[2]
+    if not (root / "benchmarks" / "harness.py").is_file():
+        _fail("rlvsim bench: the benchmarks/ folder of the rlvsim repository is needed; run it from a "
+              "source checkout (pip install -e \".[bench]\")")
+    sys.path.insert(0, str(root))
+    from benchmarks.harness import WORKLOAD_NAMES, main as bench_main
+
+    bad = [w for w in (only or []) if w not in WORKLOAD_NAMES]
+    if bad:
+        _fail(f"--only: unknown workload {bad[0]!r}; allowed: {', '.join(WORKLOAD_NAMES)}")
+    report = bench_main(None if json_file is None else str(json_file), quick, only or None, console=console)
+    if any("error" in r for r in report["workloads"]):
+        raise typer.Exit(1)
 
 
 def main():  # pragma: no cover

@@ -13,6 +13,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Literal
 
+import jax
 import jax.numpy as jnp
 from pydantic import model_validator
 
@@ -195,11 +196,15 @@ class Scenario:
 
     def initial_state(self) -> PlantState:
         i = self.spec.initial
-        return initial_state(
+        return _initial_state_jit(
             self.earth(), self.wind(), latitude=i.latitude, longitude=i.longitude, altitude=i.altitude,
             roll=i.roll, pitch=i.pitch, yaw=i.yaw, velocity_ned=i.velocity_ned, airspeed=i.airspeed,
             mach=i.mach, alpha=i.alpha, beta=i.beta, body_rates=i.body_rates,
             body_rates_relative_to=i.body_rates_relative_to, deflection=i.deflections)
+
+
+# one compiled program instead of a hundred eager operations (each compiled on its own)
+_initial_state_jit = jax.jit(initial_state, static_argnames=("body_rates_relative_to",))
 
 
 def scaled_moment_aero(vehicle: Vehicle, f_scale, g_scale) -> Vehicle:

@@ -15,14 +15,14 @@ import jax.numpy as jnp
 
 from rlvsim._pytree import pytree_dataclass
 from rlvsim.control.cafhc import CafhcParams, tracking_control, tracking_signals
-from rlvsim.control.tracking import fuzzy_update
+from rlvsim.control.tracking import AdaptiveParameters, adaptive_advance, adaptive_zeros
 from rlvsim.dynamics.rigid_body import plant_input
 
 
 @pytree_dataclass
 class AfhcState:
-    theta_f: jnp.ndarray
-    theta_g: jnp.ndarray
+    theta_f: AdaptiveParameters  # (3, W): .value
+    theta_g: AdaptiveParameters  # (3, 3, W): .value
     n_regularised: jnp.ndarray
 
 
@@ -33,19 +33,20 @@ class AFHC:
 
     def init(self, p: CafhcParams, meas) -> AfhcState:
         W = p.sets.centres.shape[1] ** 3
-        return AfhcState(theta_f=jnp.zeros((3, W)), theta_g=jnp.zeros((3, 3, W)), n_regularised=jnp.asarray(0))
+        return AfhcState(theta_f=adaptive_zeros((3,), W), theta_g=adaptive_zeros((3, 3), W), n_regularised=jnp.asarray(0))
 
     def step(self, p: CafhcParams, st: AfhcState, t, meas):
         g_ = p.gains
         sig = tracking_signals(p, t, meas, self.region_variable)
         s, xi = sig["s"], sig["xi"]
-        u_T, _, _, ill = tracking_control(p, sig, st.theta_f, st.theta_g)
-        new = AfhcState(theta_f=fuzzy_update(st.theta_f, -(g_.gamma_f * s), xi, p.dt),
-                        theta_g=fuzzy_update(st.theta_g, -(g_.gamma_g * s[:, None] * u_T[None, :]), xi, p.dt),
+        theta_f, theta_g = st.theta_f.value, st.theta_g.value
+        u_T, _, _, ill = tracking_control(p, sig, theta_f, theta_g)
+        new = AfhcState(theta_f=adaptive_advance(theta_f, -(g_.gamma_f * s), xi, p.dt),
+                        theta_g=adaptive_advance(theta_g, -(g_.gamma_g * s[:, None] * u_T[None, :]), xi, p.dt),
                         n_regularised=st.n_regularised + ill.astype(st.n_regularised.dtype))
         zero3 = jnp.zeros(3)
         info = dict(command=sig["yd"], error=sig["e"], tau=jnp.zeros(()), u_T=u_T, u_H=zero3, eps_F=zero3,
-                    theta_f_norm=jnp.sqrt(jnp.sum(st.theta_f**2)), theta_g_norm=jnp.sqrt(jnp.sum(st.theta_g**2)),
+                    theta_f_norm=jnp.sqrt(jnp.sum(theta_f**2)), theta_g_norm=jnp.sqrt(jnp.sum(theta_g**2)),
                     m_f_norm=jnp.zeros(()), m_g_norm=jnp.zeros(()), n_regularised=st.n_regularised)
         return new, plant_input(deflection_command=u_T), info
 CONTROLLER = AFHC

@@ -28,8 +28,8 @@ from rlvsim import linalg3 as la
 from rlvsim._pytree import pytree_dataclass
 from rlvsim.control.attitude_model import attitude_model
 from rlvsim.control.fuzzy import FuzzySets, basis
-from rlvsim.control.tracking import (SineCommand, blend_weight, command, fuzzy_estimate, fuzzy_update,
-                                     regularised_solve, sgn)
+from rlvsim.control.tracking import (AdaptiveParameters, SineCommand, adaptive_advance, adaptive_zeros, blend_weight,
+                                     command, fuzzy_estimate, regularised_solve, sgn)
 from rlvsim.dynamics.rigid_body import plant_input
 from rlvsim.vehicle.model import Vehicle
 
@@ -68,8 +68,8 @@ class CafhcParams:
 
 @pytree_dataclass
 class CafhcState:
-    theta_f: jnp.ndarray  # (3, W)
-    theta_g: jnp.ndarray  # (3, 3, W)
+    theta_f: AdaptiveParameters  # (3, W): .value
+    theta_g: AdaptiveParameters  # (3, 3, W): .value
     xhat_dot: jnp.ndarray  # (3,) identification model's Euler-rate estimate (rad/s)
     m_f: jnp.ndarray  # (3,)
     m_g: jnp.ndarray  # (3, 3)
@@ -112,14 +112,15 @@ class CAFHC:
 
     def init(self, p: CafhcParams, meas) -> CafhcState:
         W = p.sets.centres.shape[1] ** 3
-        return CafhcState(theta_f=jnp.zeros((3, W)), theta_g=jnp.zeros((3, 3, W)), xhat_dot=meas.euler_rates,
+        return CafhcState(theta_f=adaptive_zeros((3,), W), theta_g=adaptive_zeros((3, 3), W), xhat_dot=meas.euler_rates,
                           m_f=jnp.zeros(3), m_g=jnp.zeros((3, 3)), n_regularised=jnp.asarray(0))
 
     def step(self, p: CafhcParams, st: CafhcState, t, meas):
         g_ = p.gains
         sig = tracking_signals(p, t, meas, self.region_variable)
         s, xi, f, gm = sig["s"], sig["xi"], sig["f"], sig["g"]
-        u_T, df_hat, dg_hat, ill_T = tracking_control(p, sig, st.theta_f, st.theta_g)
+        theta_f, theta_g = st.theta_f.value, st.theta_g.value
+        u_T, df_hat, dg_hat, ill_T = tracking_control(p, sig, theta_f, theta_g)
         # stabilisation controller, eq. (49)
         v_f = -sgn(s, p.boundary_layer) * st.m_f
         u_a = -f - v_f + sig["yd_ddot"] + sig["KE"]
@@ -136,13 +137,13 @@ class CAFHC:
         m_f_dot = g_.eta_f * (jnp.abs(s) - g_.eps_f * st.m_f)
         m_g_dot = g_.eta_g * (jnp.abs(s[:, None] * u_H[None, :]) - g_.eps_g * st.m_g)
         dt = p.dt
-        new = CafhcState(theta_f=fuzzy_update(st.theta_f, -(g_.gamma_f * drive), xi, dt),
-                         theta_g=fuzzy_update(st.theta_g, -(g_.gamma_g * drive[:, None] * u_T[None, :]), xi, dt),
+        new = CafhcState(theta_f=adaptive_advance(theta_f, -(g_.gamma_f * drive), xi, dt),
+                         theta_g=adaptive_advance(theta_g, -(g_.gamma_g * drive[:, None] * u_T[None, :]), xi, dt),
                          xhat_dot=st.xhat_dot + dt * xhat_ddot, m_f=st.m_f + dt * m_f_dot,
                          m_g=st.m_g + dt * m_g_dot,
                          n_regularised=st.n_regularised + (ill_T | ill_H).astype(st.n_regularised.dtype))
         info = dict(command=sig["yd"], error=sig["e"], tau=tau, u_T=u_T, u_H=u_H, eps_F=eps_F,
-                    theta_f_norm=jnp.sqrt(jnp.sum(st.theta_f**2)), theta_g_norm=jnp.sqrt(jnp.sum(st.theta_g**2)),
+                    theta_f_norm=jnp.sqrt(jnp.sum(theta_f**2)), theta_g_norm=jnp.sqrt(jnp.sum(theta_g**2)),
                     m_f_norm=jnp.sqrt(jnp.sum(st.m_f**2)), m_g_norm=jnp.sqrt(jnp.sum(st.m_g**2)),
                     n_regularised=st.n_regularised)
         return new, plant_input(deflection_command=u), info

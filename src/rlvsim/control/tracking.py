@@ -7,7 +7,6 @@ vector ``E_i = (e_i, de_i/dt)``, ``K_i E_i = k_i2 e_i + k_i1 de_i/dt`` and
 
 from __future__ import annotations
 
-import jax
 import jax.numpy as jnp
 
 from rlvsim._pytree import pytree_dataclass
@@ -52,16 +51,32 @@ def fuzzy_estimate(theta, xi):
     return jnp.einsum("...w,w->...", theta, xi)
 
 
-def fuzzy_update(theta, rate_coefficient, xi, dt):
-    """Euler step of an adaptive law ``theta' = rate_coefficient (x) xi`` (eq. 37, 39).
+@pytree_dataclass
+class AdaptiveParameters:
+    """Adaptive fuzzy parameters ``theta = held + step (x) xi`` (eq. 37, 39).
 
-    The outer product is a dot product over a padded axis of two (a zero column):
-    a dot is a kernel of its own, so XLA materialises the small coefficient and the
-    basis once instead of fusing their whole computation (commands, model, solves)
-    into the loop over every element of ``theta``, which it otherwise does and which
-    made the update the slowest operation of a step.
+    The latest explicit-Euler step ``dt * rate_coefficient (x) xi`` is kept as its two
+    small factors and added at the next sample, where ``theta`` is needed anyway. The
+    numbers are those of ``theta + dt theta'``; the point is speed: the factors come
+    out of the loop's carry, so XLA updates ``theta`` in one pass instead of fusing
+    the whole computation of the coefficient (commands, model, solves) into a loop
+    over every element of ``theta``.
     """
-    c = (dt * rate_coefficient)[..., None]
-    c2 = jnp.concatenate([c, jnp.zeros_like(c)], axis=-1)
-    xi2 = jnp.stack([xi, jnp.zeros_like(xi)])
-    return theta + c2 @ xi2
+
+    held: jnp.ndarray  # (..., W)
+    step: jnp.ndarray  # (...)
+    xi: jnp.ndarray  # (W,)
+
+    @property
+    def value(self):
+        return self.held + self.step[..., None] * self.xi
+
+
+def adaptive_zeros(shape: tuple[int, ...], n_rules: int) -> AdaptiveParameters:
+    return AdaptiveParameters(held=jnp.zeros(shape + (n_rules,)), step=jnp.zeros(shape), xi=jnp.zeros(n_rules))
+
+
+def adaptive_advance(theta, rate_coefficient, xi, dt) -> AdaptiveParameters:
+    """The Euler step of ``theta' = rate_coefficient (x) xi`` from ``theta`` (an array: the
+    current value)."""
+    return AdaptiveParameters(held=theta, step=dt * rate_coefficient, xi=xi)

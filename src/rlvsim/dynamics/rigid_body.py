@@ -19,6 +19,7 @@ relative to the air mass (Earth-relative velocity less the wind).
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 
 from rlvsim import linalg3 as la
@@ -252,6 +253,7 @@ def local_frame(earth: EarthModel, t, position_I):
     return lat, lon, alt, r_E, CNI
 
 
+@jax.jit
 def evaluate(t, x: PlantState, u: PlantInput, p: PlantParams):
     """State derivative and derived outputs at time ``t`` (s)."""
     earth, veh = p.earth, p.vehicle

@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+from functools import partial
+
+import jax
 import numpy as np
 
 from rlvsim.control.open_loop import DeflectionSchedule, ScheduleParams, constant_schedule
+from rlvsim.dynamics.rigid_body import evaluate, plant_input
 from rlvsim.scenario import Scenario, load_scenario
 from rlvsim.sim.engine import LoopSpec, run_loop
 from rlvsim.sim.result import SimulationResult, flight_dataset
@@ -50,6 +54,16 @@ def simulate_open_loop(scenario: Scenario | str) -> SimulationResult:
 
 
 
+@jax.jit
+def _initial_measurement(x0, p):
+    return evaluate(0.0, x0, plant_input(), p)[1]
+
+
+@partial(jax.jit, static_argnums=0)
+def _controller_init(controller, cparams, meas0):
+    return controller.init(cparams, meas0)
+
+
 def closed_loop_spec(scenario: Scenario) -> LoopSpec:
     s = scenario.spec.simulation
     dt_sample = 1.0 / scenario.spec.controller.sample_rate
@@ -91,9 +105,6 @@ def controller_params(scenario: Scenario, controller_name: str):
 
 def simulate(scenario: Scenario | str, controller: str = "cafhc") -> SimulationResult:
     """Fly ``scenario`` with ``controller`` (``cafhc``, ``afhc`` or ``none``)."""
-    import jax.numpy as jnp
-
-    from rlvsim.dynamics.rigid_body import evaluate, plant_input
     from rlvsim.sim.result import R2D, SimulationResult
     from rlvsim.control.setup import sensor_of
 
@@ -105,11 +116,11 @@ def simulate(scenario: Scenario | str, controller: str = "cafhc") -> SimulationR
     spec = closed_loop_spec(scenario)
     p = scenario.plant_params()
     x0 = scenario.initial_state()
-    _, meas0 = evaluate(0.0, x0, plant_input(), p)
+    meas0 = _initial_measurement(x0, p)
     sensor, sparams = sensor_of(scenario.spec.measurement, spec.dt_sample)
     s0 = None if sensor is None else sensor.init(sparams, meas0)
-    carry, recs = run_loop(p, x0, ctrl, cparams, ctrl.init(cparams, meas0), spec, sensor=sensor, sparams=sparams,
-                           s0=s0)
+    carry, recs = run_loop(p, x0, ctrl, cparams, _controller_init(ctrl, cparams, meas0), spec, sensor=sensor,
+                           sparams=sparams, s0=s0)
     t, meas, _u, info, ok = recs
     status = Status(int(carry.status))
     t_fail = None if status == Status.COMPLETED else float(carry.t_fail)

@@ -1,0 +1,24 @@
+"""Helpers shared by the workloads and the peers."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = Path(__file__).resolve().parent / "scenarios"
+
+
+def scenario_with(name_or_path: str | Path, duration: float | None = None):
+    """Load a scenario (shipped name or path), optionally with another ``duration`` (s).
+
+    Scenario models are frozen, so a shorter run is made from the file's data with
+    ``[simulation] duration`` replaced; everything else is validated as usual.
+    """
+    from rlvsim.config import load_toml
+    from rlvsim.scenario import resolve_scenario_path, scenario_from_dict
+
+    path = resolve_scenario_path(name_or_path)
+    data = load_toml(path)
+    if duration is not None:
+        data.setdefault("simulation", {})["duration"] = {"value": float(duration), "unit": "s"}
+    return scenario_from_dict(data, base_dir=path.parent, source=str(path))

@@ -1,0 +1,332 @@
+"""Benchmark harness: runs each workload in its own process, prints a table, writes JSON.
+
+``main(json_path, quick)`` is what ``rlvsim bench [--json FILE] [--quick]`` and
+``python -m benchmarks`` call. Each workload of ``WORKLOADS`` runs in a fresh
+``python -m benchmarks.harness --worker NAME`` process, so that its peak resident
+memory (``getrusage(RUSAGE_SELF).ru_maxrss``) is its own and nothing compiled by one
+workload speeds up another. The parent gathers the workers' JSON, adds the ratios of
+the peers to rlvsim (``ratio_to_rlvsim``: the peer's throughput divided by rlvsim's on
+the same work, so 0.05 means the peer is 20 times slower) and the machine's
+description, prints a ``rich`` table and writes the JSON file.
+
+docs/benchmarks.md describes the workloads and the peers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import importlib.metadata
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Sequence
+
+from benchmarks.common import REPO_ROOT
+
+SCHEMA = "rlvsim-bench/1"
+_RESULT_MARK = "@@RLVSIM-BENCH-RESULT@@"
+
+
+@dataclass(frozen=True)
+class Workload:
+    """A named workload: a function of ``benchmarks.workloads`` and its arguments (full and quick)."""
+
+    name: str
+    description: str
+    function: str
+    full: dict = field(default_factory=dict)
+    quick: dict = field(default_factory=dict)
+    timeout_s: float = 1800.0
+    requires: tuple[str, ...] = ()  # modules the workload needs; without them it is skipped
+
+
+WORKLOADS: tuple[Workload, ...] = (
+    Workload("plant_single", "paper RLV plant (case 1), RK4 at 1 ms in a jitted lax.scan, one run",
+             "plant_steps", {"n_steps": 5000, "repeats": 5}, {"n_steps": 500, "repeats": 2}),
+    Workload("plant_batched", "the same plant under jax.vmap over initial states, cost per run-step",
+             "plant_steps", {"n_steps": 1000, "batch": 1024, "repeats": 3},
+             {"n_steps": 100, "batch": 64, "repeats": 1}),
+    Workload("closed_loop_warm", "case 1, CAFHC at 1 kHz, 5 fuzzy sets per input: one 25-s run, compiled",
+             "closed_loop_warm", {"duration_s": None, "repeats": 2}, {"duration_s": 1.0, "repeats": 1}),
+    Workload("closed_loop_cold", "`rlvsim run case1` in a fresh process, empty then warm compilation cache",
+             "closed_loop_cold", {"duration_s": None}, {"duration_s": 0.1}),
+    Workload("campaign", "case 2, CAFHC: batched runs per minute (jit(vmap(run_loop)))",
+             "campaign_throughput", {"batch_sizes": [1, 4, 16, 64, 256, 1024, 4096], "duration_s": 0.2, "repeats": 2},
+             {"batch_sizes": [1, 8, 64], "duration_s": 0.02, "repeats": 1}, timeout_s=3600.0),
+    Workload("campaign_both_cores", "case 2 dispersed campaign on 2 local Dask workers (rlvsim campaign), metrics only",
+             "campaign_both_cores", {"runs": 512, "duration_s": 5.0, "workers": 2, "chunk_size": 64},
+             {"runs": 16, "duration_s": 0.2, "workers": 2, "chunk_size": 8}, timeout_s=3600.0,
+             requires=("psutil",)),
+    Workload("peer_jsbsim", "JSBSim flying the same rigid body and aerodynamics, plant only",
+             "jsbsim_peer", {"n_steps": 20000, "batch": 256, "batch_steps": 1000, "repeats": 3},
+             {"n_steps": 2000, "batch": 16, "batch_steps": 100, "repeats": 1}, requires=("jsbsim",)),
+    Workload("peer_numpy_loop", "NumPy, Python loop per step: case 1 CAFHC closed loop",
+             "python_peer", {"peer": "numpy_loop", "duration_s": 2.0}, {"peer": "numpy_loop", "duration_s": 0.1}),
+    Workload("peer_scipy_ivp", "scipy.integrate.solve_ivp between controller samples: case 1 CAFHC",
+             "python_peer", {"peer": "scipy_ivp", "duration_s": 1.0}, {"peer": "scipy_ivp", "duration_s": 0.05}),
+)
+WORKLOAD_NAMES = tuple(w.name for w in WORKLOADS)
+
+
+# ----------------------------------------------------------------------------- machine description
+def _read(path: str) -> str:
+    try:
+        return Path(path).read_text()
+    except OSError:
+        return ""
+
+
+def _version(dist: str) -> str | None:
+    try:
+        return importlib.metadata.version(dist)
+    except importlib.metadata.PackageNotFoundError:
+        return None
+
+
+def _git_commit() -> str | None:
+    """The checked-out commit, read from .git (no git command is run)."""
+    head = _read(str(REPO_ROOT / ".git" / "HEAD")).strip()
+    if head.startswith("ref: "):
+        ref = head[5:]
+        value = _read(str(REPO_ROOT / ".git" / ref)).strip()
+        if not value:
+            for line in _read(str(REPO_ROOT / ".git" / "packed-refs")).splitlines():
+                if line.endswith(" " + ref):
+                    value = line.split()[0]
+        return value or None
+    return head or None
+
+
+def machine_info() -> dict:
+    """CPU model, core counts, memory, OS, Python and the versions that matter."""
+    cpu = next((line.split(":", 1)[1].strip() for line in _read("/proc/cpuinfo").splitlines()
+                if line.startswith("model name")), platform.processor() or None)
+    mem_kib = next((int(line.split()[1]) for line in _read("/proc/meminfo").splitlines()
+                    if line.startswith("MemTotal:")), None)
+    try:
+        usable = len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        usable = os.cpu_count()
+    return {
+        "cpu_model": cpu, "logical_cores": os.cpu_count(), "usable_cores": usable,
+        "memory_gib": None if mem_kib is None else round(mem_kib / 2**20, 2),
+        "platform": platform.platform(), "python": platform.python_version(),
+        "versions": {name: _version(name) for name in ("rlvsim", "jax", "jaxlib", "numpy", "scipy", "jsbsim")},
+        "git_commit": _git_commit(),
+        "date_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "env": {k: os.environ[k] for k in ("XLA_FLAGS", "JAX_PLATFORMS", "OPENBLAS_CORETYPE", "OMP_NUM_THREADS")
+                if k in os.environ},
+    }
+
+
+# ----------------------------------------------------------------------------- worker side
+def _peak_rss_mib() -> float:
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # ru_maxrss is KiB on Linux
+
+
+def _worker(name: str, quick: bool) -> int:
+    """Run one workload in this process and print its record (one marked JSON line)."""
+    w = {x.name: x for x in WORKLOADS}[name]
+    import rlvsim  # noqa: F401  (float64) -- imports JAX: the baseline memory of every worker
+
+    from benchmarks import workloads
+
+    rss_import = _peak_rss_mib()
+    fn: Callable[..., dict] = getattr(workloads, w.function)
+    kwargs = dict(w.quick if quick else w.full)
+    t0 = time.perf_counter()
+    results = fn(**kwargs)
+    record = {"name": w.name, "description": w.description, "function": w.function, "arguments": kwargs,
+              "results": results, "workload_wall_s": time.perf_counter() - t0,
+              "rss_after_import_mib": rss_import, "peak_rss_mib": _peak_rss_mib()}
+    print(_RESULT_MARK + json.dumps(record), flush=True)
+    return 0
+
+
+# ----------------------------------------------------------------------------- parent side
+def run_workload(w: Workload, quick: bool) -> dict:
+    """Run ``w`` in a fresh process; returns its record (or one with an ``error`` or ``skipped``)."""
+    import importlib.util
+
+    missing = [m for m in w.requires if importlib.util.find_spec(m) is None]
+    if missing:
+        return {"name": w.name, "description": w.description,
+                "skipped": f"{', '.join(missing)} not installed (pip install {' '.join(missing)})"}
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(REPO_ROOT), *filter(None, [env.get("PYTHONPATH")])])
+    cmd = [sys.executable, "-m", "benchmarks.harness", "--worker", w.name] + (["--quick"] if quick else [])
+    t0 = time.perf_counter()
+    try:
+        proc = subprocess.run(cmd, cwd=REPO_ROOT, env=env, capture_output=True, text=True, timeout=w.timeout_s)
+    except subprocess.TimeoutExpired:
+        return {"name": w.name, "description": w.description, "error": f"timed out after {w.timeout_s:g} s"}
+    wall = time.perf_counter() - t0
+    for line in proc.stdout.splitlines():
+        if line.startswith(_RESULT_MARK):
+            record = json.loads(line[len(_RESULT_MARK):])
+            record["process_wall_s"] = wall
+            return record
+    tail = (proc.stderr or proc.stdout)[-3000:]
+    return {"name": w.name, "description": w.description, "error": f"exit status {proc.returncode}: {tail}"}
+
+
+def add_ratios(records: list[dict]) -> None:
+    """``ratio_to_rlvsim`` for the Python peers, against the warm closed-loop run."""
+    by = {r["name"]: r for r in records}
+    warm = by.get("closed_loop_warm", {}).get("results")
+    for name in ("peer_numpy_loop", "peer_scipy_ivp"):
+        peer = by.get(name, {}).get("results")
+        if peer and warm:
+            peer["rlvsim_samples_per_s"] = warm["samples_per_s"]
+            peer["ratio_to_rlvsim"] = peer["samples_per_s"] / warm["samples_per_s"]
+
+
+def _fmt(x, unit: str = "") -> str:
+    if x is None:
+        return "-"
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    if isinstance(x, (int, float)):
+        s = f"{x:,.0f}" if abs(x) >= 1000 else f"{x:.3g}"
+        return f"{s} {unit}".strip()
+    return str(x)
+
+
+def summary_rows(record: dict) -> list[tuple[str, str, str]]:
+    """(measure, value, ratio to rlvsim) lines of a record for the table."""
+    r = record.get("results")
+    if r is None:
+        if "skipped" in record:
+            return [("skipped", record["skipped"], "")]
+        return [("error", record.get("error", "?")[:200], "")]
+    name = record["name"]
+    ratio = _fmt(r.get("ratio_to_rlvsim")) if "ratio_to_rlvsim" in r else ""
+    if name == "plant_single":
+        return [("RK4 steps per second", _fmt(r["steps_per_s"], "/s"), ""),
+                ("first call (compile + run)", _fmt(r["first_call_s"], "s"), "")]
+    if name == "plant_batched":
+        return [(f"run-steps per second, batch {r['batch']}", _fmt(r["run_steps_per_s"], "/s"), ""),
+                ("cost per run-step", _fmt(r["us_per_run_step"], "us"), "")]
+    if name == "closed_loop_warm":
+        return [(f"{r['duration_s']:g}-s run, compiled", _fmt(r["wall_s"], "s"), ""),
+                ("samples per second", _fmt(r["samples_per_s"], "/s"), ""),
+                ("first call (compile + run)", _fmt(r["first_call_s"], "s"), "")]
+    if name == "closed_loop_cold":
+        return [(f"`rlvsim run`, {r['duration_s']:g} s, empty cache", _fmt(r["empty_cache_wall_s"], "s"), ""),
+                ("the same, warm cache", _fmt(r["warm_cache_wall_s"], "s"), "")]
+    if name == "campaign":
+        return [(f"batch {b['batch']}: runs/min (25-s runs)", _fmt(b["runs_per_min_25s"]), "")
+                for b in r["batches"]]
+    if name == "campaign_both_cores":
+        return [(f"runs/min (25-s runs), {r['workers']} workers", _fmt(r["runs_per_min_25s"]), ""),
+                (f"{r['runs']} runs of {r['duration_s']:g} s: wall", _fmt(r["wall_s"], "s"), ""),
+                ("driver + workers peak memory", _fmt(r["tree_peak_rss_mib"], "MiB"), ""),
+                ("store size (metrics only)", _fmt(r["store_mib"], "MiB"), "")]
+    if name == "peer_jsbsim":
+        return [("JSBSim steps per second", _fmt(r["steps_per_s"], "/s"), ratio),
+                ("rlvsim, same scenario, one run", _fmt(r["rlvsim_steps_per_s"], "/s"), ""),
+                (f"rlvsim, batch {r['rlvsim_batch']}, run-steps/s", _fmt(r["rlvsim_batched_run_steps_per_s"], "/s"),
+                 _fmt(r["ratio_to_rlvsim_batched"]))]
+    if name in ("peer_numpy_loop", "peer_scipy_ivp"):
+        return [("samples per second", _fmt(r["samples_per_s"], "/s"), ratio),
+                (f"25-s run (from {r['duration_s']:g} s)", _fmt(r["wall_25s_s"], "s"), "")]
+    return [(k, _fmt(v), "") for k, v in r.items() if isinstance(v, (int, float))]
+
+
+def print_table(report: dict, console=None) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    console = console or Console()
+    m = report["machine"]
+    v = m["versions"]
+    title = (f"rlvsim benchmarks{' (quick)' if report['quick'] else ''}: {m['cpu_model']}, "
+             f"{m['usable_cores']} cores, jax {v['jax']}")
+    table = Table(title=title, title_justify="left")
+    for col, just in (("workload", "left"), ("measure", "left"), ("value", "right"),
+                      ("ratio to rlvsim", "right"), ("peak RSS", "right")):
+        table.add_column(col, justify=just)
+    for rec in report["workloads"]:
+        rows = summary_rows(rec)
+        peak = _fmt(rec.get("peak_rss_mib"), "MiB") if "peak_rss_mib" in rec else ""
+        if rec["name"] == "closed_loop_cold" and rec.get("results"):
+            peak = _fmt(rec["results"]["child_peak_rss_mib"], "MiB") + " (child)"
+        for i, (measure, value, ratio) in enumerate(rows):
+            table.add_row(rec["name"] if i == 0 else "", measure, value, ratio, peak if i == 0 else "")
+        table.add_section()
+    console.print(table)
+    console.print("ratio to rlvsim: the peer's throughput over rlvsim's on the same work (< 1: the peer is slower). "
+                  "Short runs are timed and scaled to 25 s where the table says so.")
+
+
+def markdown_table(report: dict) -> str:
+    """The table of ``print_table`` as Markdown (for docs/benchmarks.md)."""
+    lines = ["| workload | measure | value | ratio to rlvsim | peak RSS |", "|---|---|---:|---:|---:|"]
+    for rec in report["workloads"]:
+        peak = _fmt(rec.get("peak_rss_mib"), "MiB") if "peak_rss_mib" in rec else ""
+        if rec["name"] == "closed_loop_cold" and rec.get("results"):
+            peak = _fmt(rec["results"]["child_peak_rss_mib"], "MiB") + " (child)"
+        for i, (measure, value, ratio) in enumerate(summary_rows(rec)):
+            name, first_peak = (rec["name"], peak) if i == 0 else ("", "")
+            lines.append(f"| {name} | {measure} | {value} | {ratio} | {first_peak} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(json_path: str | None = None, quick: bool = False, only: Sequence[str] | None = None,
+         console=None) -> dict:
+    """Run the benchmarks (``only``: a subset of ``WORKLOAD_NAMES``), print the table,
+    write ``json_path`` if given; returns the report."""
+    selected = [w for w in WORKLOADS if only is None or w.name in set(only)]
+    unknown = set(only or ()) - set(WORKLOAD_NAMES)
+    if unknown:
+        raise ValueError(f"unknown workload(s) {', '.join(sorted(unknown))}; known: {', '.join(WORKLOAD_NAMES)}")
+    from rich.console import Console
+
+    console = console or Console()
+    records = []
+    for w in selected:
+        with console.status(f"benchmark {w.name} ..."):
+            records.append(run_workload(w, quick))
+    add_ratios(records)
+    report = {"schema": SCHEMA, "quick": quick, "machine": machine_info(),
+              "definitions": {"ratio_to_rlvsim": "peer throughput / rlvsim throughput on the same work",
+                              "peak_rss_mib": "peak resident memory of the workload's own process (MiB)",
+                              "wall_25s_s": "wall time of one 25-s run; scaled from a shorter run where "
+                                            "duration_s < 25"},
+              "workloads": records}
+    print_table(report, console)
+    if json_path is not None:
+        path = Path(json_path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(report, indent=2) + "\n")
+        console.print(f"wrote {path}")
+    return report
+
+
+def cli(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.splitlines()[0])
+    parser.add_argument("--json", metavar="FILE", help="write the report as JSON to FILE")
+    parser.add_argument("--quick", action="store_true", help="smaller and shorter workloads (a smoke test)")
+    parser.add_argument("--only", nargs="+", metavar="NAME", choices=WORKLOAD_NAMES, help="run only these workloads")
+    parser.add_argument("--markdown", metavar="REPORT", help="print the table of an existing JSON report as Markdown")
+    parser.add_argument("--worker", metavar="NAME", choices=WORKLOAD_NAMES, help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.worker:
+        return _worker(args.worker, args.quick)
+    if args.markdown:
+        print(markdown_table(json.loads(Path(args.markdown).read_text())), end="")
+        return 0
+    report = main(args.json, args.quick, args.only)
+    return 1 if any("error" in r for r in report["workloads"]) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(cli())

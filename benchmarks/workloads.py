@@ -1,0 +1,389 @@
+"""The benchmark workloads. Each returns a dict of plain numbers (SI, seconds).
+
+Every workload is meant to run in a process of its own (``benchmarks.harness`` does
+that), so that its peak memory is its own and no compilation is shared between them.
+Timings are wall-clock (``time.perf_counter``) around ``jax.block_until_ready``, best
+of ``repeats`` where there are repeats; compilation is timed apart (``first_call_s``).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks.common import scenario_with
+
+PAPER_DURATION_S = 25.0  # s, the paper's runs
+
+
+def _timed(fn, *args, repeats: int = 1):
+    """(first call s, best of ``repeats`` later calls s, last result)."""
+    import jax
+
+    t0 = time.perf_counter()
+    out = jax.block_until_ready(fn(*args))
+    first = time.perf_counter() - t0
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = jax.block_until_ready(fn(*args))
+        best = min(best, time.perf_counter() - t0)
+    return first, best, out
+
+
+# ----------------------------------------------------------------------------- (a) the plant alone
+def _plant_integrator(n_steps: int, dt: float):
+    """A jitted function ``(p, x0, u) -> x`` running ``n_steps`` RK4 steps in a ``lax.scan``."""
+    import jax
+    import jax.numpy as jnp
+
+    from rlvsim.sim.integrators import rk4_step
+
+    def integrate(p, x0, u):
+        def body(x, k):
+            x_new, _ = rk4_step(k * dt, x, u, p, dt)
+            return x_new, None
+
+        x, _ = jax.lax.scan(body, x0, jnp.arange(n_steps, dtype=float))
+        return x
+
+    return integrate
+
+
+def _batched_states(x0, batch: int, seed: int = 0, rate_std: float = 0.01):
+    """``batch`` copies of ``x0`` whose body rates differ by N(0, rate_std) rad/s."""
+    import jax.numpy as jnp
+
+    from rlvsim._pytree import replace
+
+    rng = np.random.default_rng(seed)
+    tile = lambda a: jnp.broadcast_to(a, (batch, *jnp.shape(a)))  # noqa: E731
+    rates = np.asarray(x0.omega_BI_B)[None, :] + rng.normal(0.0, rate_std, (batch, 3))
+    return replace(x0, position_I=tile(x0.position_I), velocity_I=tile(x0.velocity_I), q_BI=tile(x0.q_BI),
+                   omega_BI_B=jnp.asarray(rates), deflection=tile(x0.deflection))
+
+
+def plant_steps(scenario: str | Path = "case1", n_steps: int = 5000, batch: int | None = None,
+                repeats: int = 3) -> dict:
+    """RK4 at the scenario's step on its plant (``plant_params()``, perturbed), no controller,
+    deflections held at their initial values. ``batch``: ``jax.vmap`` over that many
+    initial states (body rates spread by 0.01 rad/s). Returns steps per second (single)
+    or run-steps per second and the cost of one run-step (batched)."""
+    import jax
+
+    from rlvsim.dynamics.rigid_body import plant_input
+
+    sc = scenario_with(scenario)
+    dt = sc.spec.simulation.step
+    p, x0 = sc.plant_params(), sc.initial_state()
+    u = plant_input(deflection_command=x0.deflection)
+    integrate = _plant_integrator(n_steps, dt)
+    if batch is None:
+        fn = jax.jit(integrate)
+        first, best, x = _timed(fn, p, x0, u, repeats=repeats)
+        finite = bool(np.all(np.isfinite(np.asarray(x.q_BI))))
+        return {"scenario": sc.name, "earth_model": sc.spec.earth.model, "step_s": dt, "n_steps": n_steps,
+                "first_call_s": first, "wall_s": best, "steps_per_s": n_steps / best, "finite": finite}
+    xb = _batched_states(x0, batch)
+    fn = jax.jit(jax.vmap(integrate, in_axes=(None, 0, None)))
+    first, best, x = _timed(fn, p, xb, u, repeats=repeats)
+    finite = bool(np.all(np.isfinite(np.asarray(x.q_BI))))
+    run_steps = batch * n_steps
+    return {"scenario": sc.name, "earth_model": sc.spec.earth.model, "step_s": dt, "n_steps": n_steps,
+            "batch": batch, "first_call_s": first, "wall_s": best, "run_steps_per_s": run_steps / best,
+            "us_per_run_step": best / run_steps * 1e6, "finite": finite}
+
+
+# ----------------------------------------------------------------------------- (b) one closed-loop run
+def closed_loop_inputs(scenario, controller: str = "cafhc"):
+    """What ``rlvsim.sim.run.simulate`` hands ``run_loop`` for a closed-loop scenario:
+    ``(p, x0, ctrl, cparams, c0, spec, sensor, sparams, s0)``."""
+    from rlvsim.control.setup import sensor_of
+    from rlvsim.dynamics.rigid_body import evaluate, plant_input
+    from rlvsim.sim.run import closed_loop_spec, controller_params
+
+    ctrl, cparams = controller_params(scenario, controller)
+    spec = closed_loop_spec(scenario)
+    p, x0 = scenario.plant_params(), scenario.initial_state()
+    _, meas0 = evaluate(0.0, x0, plant_input(), p)
+    sensor, sparams = sensor_of(scenario.spec.measurement, spec.dt_sample)
+    s0 = None if sensor is None else sensor.init(sparams, meas0)
+    return p, x0, ctrl, cparams, ctrl.init(cparams, meas0), spec, sensor, sparams, s0
+
+
+def closed_loop_warm(scenario: str = "case1", controller: str = "cafhc", duration_s: float | None = None,
+                     repeats: int = 2) -> dict:
+    """One closed-loop run through ``rlvsim.sim.engine.run_loop``: the first call (trace,
+    compile, run) and the best of ``repeats`` warm calls."""
+    from rlvsim.sim.engine import run_loop
+
+    sc = scenario_with(scenario, duration_s)
+    p, x0, ctrl, cparams, c0, spec, sensor, sparams, s0 = closed_loop_inputs(sc, controller)
+
+    def run():
+        return run_loop(p, x0, ctrl, cparams, c0, spec, sensor=sensor, sparams=sparams, s0=s0)
+
+    first, best, (carry, _) = _timed(run, repeats=repeats)
+    duration = sc.spec.simulation.duration
+    n_samples = spec.n_blocks * spec.save_every
+    return {"scenario": sc.name, "controller": controller, "duration_s": duration,
+            "sample_rate_hz": 1.0 / spec.dt_sample, "plant_substeps": spec.substeps,
+            "fuzzy_sets_per_input": sc.spec.cafhc.fuzzy_sets, "completed": int(carry.status) == 0,
+            "first_call_s": first, "wall_s": best, "samples_per_s": n_samples / best,
+            "realtime_factor": duration / best, "wall_25s_s": best * PAPER_DURATION_S / duration}
+
+
+def _rlvsim_command() -> list[str]:
+    """The ``rlvsim`` console script of this interpreter's environment (or its equivalent)."""
+    script = Path(sys.executable).with_name("rlvsim")
+    if script.is_file():
+        return [str(script)]
+    found = shutil.which("rlvsim")
+    if found:
+        return [found]
+    return [sys.executable, "-c", "import sys; from rlvsim.cli import app; sys.argv[0] = 'rlvsim'; app()"]
+
+
+def closed_loop_cold(scenario: str = "case1", duration_s: float | None = None, timeout_s: float = 600.0) -> dict:
+    """``rlvsim run SCENARIO --out TMP`` in a fresh process, end to end (import, load,
+    compile, run, NetCDF and figures), twice: with an empty persistent compilation cache
+    and with the cache the first run left. The cache folder is passed as
+    ``RLVSIM_CACHE_DIR`` and also as ``JAX_COMPILATION_CACHE_DIR``, JAX's own setting."""
+    import resource
+
+    with tempfile.TemporaryDirectory(prefix="rlvsim-bench-") as tmp:
+        tmp = Path(tmp)
+        target = scenario
+        if duration_s is not None:  # a shortened copy of the scenario
+            from rlvsim.config import load_toml
+            from rlvsim.scenario import resolve_scenario_path
+
+            src = resolve_scenario_path(scenario)
+            data = load_toml(src)
+            data["simulation"]["duration"] = {"value": float(duration_s), "unit": "s"}
+            vehicle = data["scenario"]["vehicle"]
+            if vehicle.endswith(".toml"):
+                data["scenario"]["vehicle"] = str((src.parent / vehicle).resolve())
+            target = str(tmp / f"{Path(src).stem}.toml")
+            Path(target).write_text(_toml_dumps(data))
+        cache = tmp / "jax-cache"
+        cache.mkdir()
+        env = dict(os.environ, RLVSIM_CACHE_DIR=str(cache), JAX_COMPILATION_CACHE_DIR=str(cache))
+        runs = {}
+        for label in ("empty_cache", "warm_cache"):
+            out = tmp / f"out-{label}"
+            t0 = time.perf_counter()
+            proc = subprocess.run([*_rlvsim_command(), "run", target, "--out", str(out)], env=env,
+                                  capture_output=True, text=True, timeout=timeout_s)
+            wall = time.perf_counter() - t0
+            if proc.returncode != 0:
+                raise RuntimeError(f"rlvsim run failed ({proc.returncode}): {proc.stderr[-2000:]}")
+            runs[label] = {"wall_s": wall, "cache_files_after": sum(1 for f in cache.rglob("*") if f.is_file()),
+                           "outputs": sorted(f.name for f in out.iterdir())}
+        child_peak_mib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
+    result = {"scenario": scenario, "duration_s": duration_s if duration_s is not None else PAPER_DURATION_S,
+              "command": "rlvsim run SCENARIO --out DIR", "child_peak_rss_mib": child_peak_mib}
+    for label, r in runs.items():
+        result[f"{label}_wall_s"] = r["wall_s"]
+        result[f"{label}_cache_files_after"] = r["cache_files_after"]
+    result["outputs"] = runs["warm_cache"]["outputs"]
+    result["cache_speedup"] = runs["empty_cache"]["wall_s"] / runs["warm_cache"]["wall_s"]
+    return result
+
+
+def _toml_dumps(data: dict) -> str:
+    """Minimal TOML writer for scenario data (tables of scalars, lists and inline unit tables)."""
+
+    def value(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, (int, float)):
+            return repr(v)
+        if isinstance(v, str):
+            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        if isinstance(v, (list, tuple)):
+            return "[" + ", ".join(value(x) for x in v) + "]"
+        if isinstance(v, dict):
+            return "{ " + ", ".join(f"{k} = {value(x)}" for k, x in v.items()) + " }"
+        raise TypeError(f"cannot write {type(v).__name__} as TOML")
+
+    lines = []
+
+    def table(prefix, d):
+        scalars = {k: v for k, v in d.items() if not (isinstance(v, dict) and not _is_quantity(v))}
+        subtables = {k: v for k, v in d.items() if isinstance(v, dict) and not _is_quantity(v)}
+        if prefix and scalars:
+            lines.append(f"[{prefix}]")
+        lines.extend(f"{k} = {value(v)}" for k, v in scalars.items())
+        for k, v in subtables.items():
+            table(f"{prefix}.{k}" if prefix else k, v)
+
+    table("", data)
+    return "\n".join(lines) + "\n"
+
+
+def _is_quantity(d: dict) -> bool:
+    return set(d) <= {"value", "unit"} and "value" in d
+
+
+# ----------------------------------------------------------------------------- (c) campaign throughput
+def campaign_throughput(batch_sizes=(1, 4, 16, 64, 256, 1024, 4096), duration_s: float = 0.2,
+                        scenario: str = "case2", controller: str = "cafhc", seed: int = 0, repeats: int = 2) -> dict:
+    """Closed-loop runs per minute of the paper's case 2 at several batch sizes.
+
+    Each batch is ``jax.jit(jax.vmap(...))`` of ``run_loop`` over batched plant
+    parameters (``density_scale`` uniform in 0.9-1.1) and initial states (body rates
+    spread by 0.01 rad/s), with the perturbed plant (``plant_params(True)``) and
+    ``controller``. The runs last ``duration_s``; runs per minute are scaled to the
+    paper's 25-s runs (cost proportional to the number of samples: the loop is a fixed
+    number of operations per sample). Compilation is timed apart (``first_call_s``);
+    the run time is the best of ``repeats`` compiled calls.
+    """
+    import jax
+    import jax.numpy as jnp
+
+    from rlvsim._pytree import replace
+    from rlvsim.dynamics.rigid_body import evaluate, plant_input
+    from rlvsim.sim.engine import run_loop
+
+    sc = scenario_with(scenario, duration_s)
+    p, x0, ctrl, cparams, _, spec, sensor, sparams, _ = closed_loop_inputs(sc, controller)
+    if sensor is not None:
+        raise ValueError("campaign_throughput: scenarios with a sensor model are not batched here")
+
+    def one(density_scale, x_init):
+        pp = replace(p, density_scale=density_scale)
+        _, meas0 = evaluate(0.0, x_init, plant_input(), pp)
+        carry, (t, meas, _u, _info, ok) = run_loop(pp, x_init, ctrl, cparams, ctrl.init(cparams, meas0), spec)
+        return carry.status, jnp.stack([meas.roll, meas.pitch, meas.yaw], axis=-1)
+
+    fn = jax.jit(jax.vmap(one))
+    n_samples = spec.n_blocks * spec.save_every
+    rows = []
+    for batch in batch_sizes:
+        rng = np.random.default_rng(seed)
+        scales = jnp.asarray(rng.uniform(0.9, 1.1, batch))
+        xb = _batched_states(x0, batch, seed=seed + 1)
+        first, best, (status, _att) = _timed(fn, scales, xb, repeats=repeats)
+        runs_per_s_25 = batch / best * (duration_s / PAPER_DURATION_S)
+        rows.append({"batch": batch, "first_call_s": first, "wall_s": best,
+                     "completed": int(np.sum(np.asarray(status) == 0)),
+                     "run_samples_per_s": batch * n_samples / best,
+                     "runs_per_min_25s": 60.0 * runs_per_s_25})
+    return {"scenario": sc.name, "controller": controller, "duration_s": duration_s,
+            "scaled_to_s": PAPER_DURATION_S, "note": f"runs of {duration_s:g} s timed, runs per minute scaled to "
+                                                     f"{PAPER_DURATION_S:g}-s runs", "batches": rows,
+            "best_runs_per_min_25s": max(r["runs_per_min_25s"] for r in rows)}
+
+
+def _tree_rss_mib(pid: int) -> float:
+    """Resident memory of a process and all its descendants (MiB)."""
+    import psutil
+
+    try:
+        proc = psutil.Process(pid)
+        procs = [proc, *proc.children(recursive=True)]
+    except psutil.NoSuchProcess:
+        return 0.0
+    total = 0
+    for q in procs:
+        try:
+            total += q.memory_info().rss
+        except psutil.NoSuchProcess:
+            pass
+    return total / 2**20
+
+
+def campaign_both_cores(runs: int = 256, duration_s: float = 5.0, workers: int = 2, chunk_size: int = 64,
+                        campaign: str = "case2_dispersed") -> dict:
+    """A real campaign through ``rlvsim.campaign``: case 2 with the shipped dispersions,
+    ``workers`` local Dask worker processes (both cores), metrics only.
+
+    A first, small campaign fills a fresh persistent compilation cache (the workers'
+    compile time is reported apart); the measured campaign then runs ``runs`` runs of
+    ``duration_s`` s into a new store. Runs per minute are scaled to 25-s runs. Memory:
+    the peak, sampled every 0.1 s, of the summed resident memory of this process and
+    its worker processes.
+    """
+    import threading
+
+    from rlvsim.campaign.execute import run_campaign
+    from rlvsim.campaign.spec import campaign_from_dict, resolve_campaign_path
+    from rlvsim.config import load_toml
+
+    path = resolve_campaign_path(campaign)
+    data = load_toml(path)
+    data["campaign"]["duration"] = {"value": float(duration_s), "unit": "s"}
+    data["campaign"]["chunk_size"] = chunk_size
+    data["output"] = {k: v for k, v in data.get("output", {}).items() if k != "history_interval"}
+    with tempfile.TemporaryDirectory() as tmp:
+        os.environ["RLVSIM_CACHE_DIR"] = os.path.join(tmp, "cache")
+        warm = campaign_from_dict(data, base_dir=path.parent, source=str(path), runs=workers * chunk_size)
+        t0 = time.perf_counter()
+        run_campaign(warm, os.path.join(tmp, "warm"), workers=workers, progress=False)
+        warm_s = time.perf_counter() - t0
+        c = campaign_from_dict(data, base_dir=path.parent, source=str(path), runs=runs)
+        peak = [0.0]
+        stop = threading.Event()
+
+        def sample():
+            while not stop.is_set():
+                peak[0] = max(peak[0], _tree_rss_mib(os.getpid()))
+                stop.wait(0.1)
+
+        sampler = threading.Thread(target=sample, daemon=True)
+        sampler.start()
+        t0 = time.perf_counter()
+        summary = run_campaign(c, os.path.join(tmp, "store"), workers=workers, progress=False)
+        wall = time.perf_counter() - t0
+        stop.set()
+        sampler.join()
+        store_bytes = sum(f.stat().st_size for f in Path(tmp, "store").rglob("*") if f.is_file())
+    runs_per_min = 60.0 * runs / wall * (duration_s / PAPER_DURATION_S)
+    return {"campaign": campaign, "runs": runs, "duration_s": duration_s, "workers": workers,
+            "chunk_size": chunk_size, "completed": summary.completed, "warm_up_s": warm_s, "wall_s": wall,
+            "runs_per_min_25s": runs_per_min, "tree_peak_rss_mib": peak[0], "store_mib": store_bytes / 2**20,
+            "note": f"{runs} runs of {duration_s:g} s on {workers} local Dask workers after a warm-up campaign; "
+                    f"runs per minute scaled to {PAPER_DURATION_S:g}-s runs; includes Dask start-up and writes"}
+
+
+# ----------------------------------------------------------------------------- peers
+def jsbsim_peer(n_steps: int = 20000, batch: int = 256, batch_steps: int = 1000, repeats: int = 3) -> dict:
+    """JSBSim plant steps per second on ``benchmarks/scenarios/jsbsim_plant.toml`` next to
+    rlvsim's plant on the same scenario (single run, and per run-step in a batch)."""
+    from benchmarks.peers import jsbsim as peer
+
+    sc = peer.load_benchmark_scenario()
+    ic = peer.initial_condition_of(sc)
+    jsb = peer.steps_per_second(ic, n_steps, dt=sc.spec.simulation.step, repeats=repeats)
+    ours = plant_steps(peer.SCENARIO, n_steps=n_steps, repeats=repeats)
+    ours_b = plant_steps(peer.SCENARIO, n_steps=batch_steps, batch=batch, repeats=max(1, repeats - 1))
+    import jsbsim
+
+    return {"peer": "JSBSim", "version": jsbsim.__version__, "scenario": sc.name,
+            "integrator": "JSBSim Adams-Bashforth 4 (rlvsim: RK4)", "step_s": sc.spec.simulation.step,
+            "n_steps": n_steps, "steps_per_s": jsb, "rlvsim_steps_per_s": ours["steps_per_s"],
+            "rlvsim_batch": batch, "rlvsim_batched_run_steps_per_s": ours_b["run_steps_per_s"],
+            "ratio_to_rlvsim": jsb / ours["steps_per_s"],
+            "ratio_to_rlvsim_batched": jsb / ours_b["run_steps_per_s"]}
+
+
+def python_peer(peer: str = "numpy_loop", duration_s: float = 2.0) -> dict:
+    """A Python-loop peer (``numpy_loop`` or ``scipy_ivp``) on ``duration_s`` of case 1
+    with CAFHC, scaled to the paper's 25 s."""
+    from benchmarks.peers import numpy_loop, scipy_ivp
+
+    module = {"numpy_loop": numpy_loop, "scipy_ivp": scipy_ivp}[peer]
+    m = numpy_loop.Case1Model.from_scenario(scenario_with("case1"))
+    rate, wall = module.samples_per_second(m, duration_s)
+    return {"peer": peer, "scenario": "case1", "controller": "cafhc", "duration_s": duration_s,
+            "scaled_to_s": PAPER_DURATION_S,
+            "note": f"{duration_s:g} s of flight timed, scaled to {PAPER_DURATION_S:g} s",
+            "wall_s": wall, "samples_per_s": rate, "wall_25s_s": wall * PAPER_DURATION_S / duration_s}
