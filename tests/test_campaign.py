@@ -380,3 +380,30 @@ def test_report(reference, tmp_path):
     assert "Success rate" in html and "data:image/png;base64," in html
     # the same data as the wilson interval of the textbook case 8/10
     assert wilson_interval(8, 10) == pytest.approx((0.4902, 0.9433), abs=1e-4)
+
+
+def test_diverging_runs_are_stored_with_status_and_time(tmp_path):
+    """A run that diverges ends with its status and failure time; it does not stop the batch."""
+    from rlvsim.analysis.campaign_report import write_campaign_report
+    from rlvsim.sim.status import Status
+
+    data = small_data()
+    data["campaign"].update(runs=4, chunk_size=4)
+    data["dispersion"].append({"target": "disturbance.bias.roll", "mode": "absolute", "distribution": "uniform",
+                               "low": -1e12, "high": 1e12, "unit": "deg/s2"})
+    c = campaign_from_dict(data, base_dir=SMALL.parent, source=str(SMALL))
+    run_campaign(c, tmp_path / "s", workers=0, progress=False)
+    ds = CampaignStore.open(tmp_path / "s").dataset().load()
+    status = ds["status"].values[0]
+    assert np.all(status == int(Status.NONFINITE_STATE)), status
+    t_fail = ds["t_fail_s"].values[0]
+    assert np.all((t_fail > 0) & (t_fail < 0.6))
+    assert np.all(ds["success"].values[0] == 0) and np.all(ds["done"].values[0] == 1)
+    paths = write_campaign_report(tmp_path / "s", tmp_path / "r")
+    import pandas as pd
+
+    success = pd.read_csv(paths["success"])
+    assert success.loc[0, "nonfinite_state"] == 4 and success.loc[0, "successes"] == 0
+    worst = pd.read_csv(paths["worst_runs"])
+    assert list(worst["status"]) == ["NONFINITE_STATE"] * 4
+    assert worst["t_fail_s"].is_monotonic_increasing

@@ -436,13 +436,13 @@ class History:
     deflection_command: np.ndarray  # (n, 3)
 
 
-def simulate(m: Case1Model, duration: float | None = None) -> History:
-    """Fly the closed loop for ``duration`` s (default: the scenario's) from the initial state."""
+def fly(m: Case1Model, duration: float | None, advance) -> History:
+    """The sampled closed loop: at each controller sample measure, command, record, then
+    ``advance(t, x, deflection, u) -> (x, deflection)`` over the sample period."""
     duration = m.duration if duration is None else duration
     n_samples = int(round(duration / m.dt_sample))
     if abs(n_samples - duration / m.dt_sample) > 1e-6 or n_samples % m.save_every:
         raise ValueError("simulate: duration must be a whole number of output intervals")
-    dt = m.dt_sample / m.substeps
     x, deflection = m.initial_state.copy(), m.initial_deflection.copy()
     _, meas = plant(m, 0.0, x, deflection)
     st = controller_init(m, meas)
@@ -456,10 +456,21 @@ def simulate(m: Case1Model, duration: float | None = None) -> History:
         if i == n_samples:
             break
         st = st_new
+        x, deflection = advance(t, x, deflection, u)
+    return History(*(np.array([r[j] for r in rows], dtype=float) for j in range(5)))
+
+
+def simulate(m: Case1Model, duration: float | None = None) -> History:
+    """Fly the closed loop for ``duration`` s (default: the scenario's) from the initial state, RK4."""
+    dt = m.dt_sample / m.substeps
+
+    def advance(t, x, deflection, u):
         for k in range(m.substeps):
             deflection = actuator_update(m, deflection, u, dt)
             x = rk4_step(m, t + k * dt, x, deflection, dt)
-    return History(*(np.array([r[j] for r in rows], dtype=float) for j in range(5)))
+        return x, deflection
+
+    return fly(m, duration, advance)
 
 
 def samples_per_second(m: Case1Model, duration: float) -> tuple[float, float]:

@@ -27,8 +27,7 @@ from benchmarks.peers.numpy_loop import (
     Case1Model,
     History,
     actuator_update,
-    controller_init,
-    controller_step,
+    fly,
     plant,
 )
 
@@ -49,33 +48,19 @@ def absolute_tolerance(m: Case1Model) -> np.ndarray:
 def simulate(m: Case1Model, duration: float | None = None, method: str = "RK45", rtol: float = RTOL,
              atol=None) -> History:
     """Fly the closed loop for ``duration`` s with ``solve_ivp(method)`` over each sample."""
-    duration = m.duration if duration is None else duration
-    n_samples = int(round(duration / m.dt_sample))
-    if abs(n_samples - duration / m.dt_sample) > 1e-6 or n_samples % m.save_every:
-        raise ValueError("simulate: duration must be a whole number of output intervals")
     atol = absolute_tolerance(m) if atol is None else atol
-    x, deflection = m.initial_state.copy(), m.initial_deflection.copy()
-    _, meas = plant(m, 0.0, x, deflection)
-    st = controller_init(m, meas)
-    rows = []
-    for i in range(n_samples + 1):
-        t = i * m.dt_sample
-        _, meas = plant(m, t, x, deflection)
-        st_new, u = controller_step(m, st, t, meas)
-        if i % m.save_every == 0:
-            rows.append((t, (meas.roll, meas.pitch, meas.yaw), meas.body_rate, deflection, u))
-        if i == n_samples:
-            break
-        st = st_new
-        deflection = actuator_update(m, deflection, u, m.dt_sample)
-        held = deflection
+
+    def advance(t, x, deflection, u):
+        held = actuator_update(m, deflection, u, m.dt_sample)
         sol = solve_ivp(lambda tt, y: plant(m, tt, y, held)[0], (t, t + m.dt_sample), x, method=method,
                         rtol=rtol, atol=atol)
         if not sol.success:
             raise RuntimeError(f"solve_ivp failed at t = {t:g} s: {sol.message}")
         x = sol.y[:, -1].copy()
         x[QUATERNION] /= np.sqrt(x[QUATERNION] @ x[QUATERNION])
-    return History(*(np.array([r[j] for r in rows], dtype=float) for j in range(5)))
+        return x, held
+
+    return fly(m, duration, advance)
 
 
 def samples_per_second(m: Case1Model, duration: float, **kwargs) -> tuple[float, float]:

@@ -186,3 +186,26 @@ def validate(model: type[BaseModel], data: dict, source: str):
 
 def deg(x: float) -> float:
     return math.degrees(x)
+
+
+def shipped_names(folder: str) -> list[str]:
+    """Names of the TOML files shipped in ``rlvsim/<folder>`` (without ``.toml``)."""
+    from importlib import resources
+
+    d = resources.files("rlvsim") / folder
+    return sorted(p.name[:-5] for p in d.iterdir() if p.name.endswith(".toml"))
+
+
+def resolve_shipped(name_or_path, folders: tuple[str, ...], kind: str) -> Path:
+    """A file path, or the shipped ``rlvsim/<folder>/<name>.toml`` of the first folder that has it."""
+    from importlib import resources
+
+    p = Path(name_or_path)
+    if p.is_file():
+        return p
+    for folder in folders:
+        candidate = resources.files("rlvsim") / folder / f"{name_or_path}.toml"
+        if candidate.is_file():
+            return Path(str(candidate))
+    raise InputError(f"{kind}: {str(name_or_path)!r} is neither a file nor a shipped {kind}; "
+                     f"shipped: {', '.join(shipped_names(folders[0]))}")

@@ -9,7 +9,6 @@ docs/scenarios.md for every key; ``rlvsim/scenarios/*.toml`` are examples.
 from __future__ import annotations
 
 import math
-from importlib import resources
 from pathlib import Path
 from typing import Literal
 
@@ -17,7 +16,7 @@ import jax
 import jax.numpy as jnp
 from pydantic import model_validator
 
-from rlvsim.config import InputError, Q, QList, QVec, Strict, load_toml, validate
+from rlvsim.config import InputError, Q, QList, QVec, Strict, load_toml, resolve_shipped, shipped_names, validate
 from rlvsim.control.setup import (
     CafhcSection,
     CommandSection,
@@ -236,20 +235,11 @@ def _load_vehicle_for(name: str, base_dir: Path | None) -> Vehicle:
 
 
 def shipped_scenarios() -> list[str]:
-    d = resources.files("rlvsim") / "scenarios"
-    return sorted(p.name[:-5] for p in d.iterdir() if p.name.endswith(".toml"))
+    return shipped_names("scenarios")
 
 
 def resolve_scenario_path(name_or_path: str | Path) -> Path:
-    p = Path(name_or_path)
-    if p.is_file():
-        return p
-    for folder in ("scenarios", "verify/cases"):
-        candidate = resources.files("rlvsim") / folder / f"{name_or_path}.toml"
-        if candidate.is_file():
-            return Path(str(candidate))
-    raise InputError(f"scenario: {str(name_or_path)!r} is neither a file nor a shipped scenario; "
-                     f"shipped: {', '.join(shipped_scenarios())}")
+    return resolve_shipped(name_or_path, ("scenarios", "verify/cases"), "scenario")
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:

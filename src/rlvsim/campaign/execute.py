@@ -155,6 +155,19 @@ def run_campaign(campaign: Campaign, store_path, *, workers: int | None = None, 
     return summary
 
 
+#: XLA settings of the local workers: one thread each (a worker per core; XLA's own
+#: thread pool would only oversubscribe the cores)
+SINGLE_THREAD_XLA_FLAGS = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
+
+
+def worker_environment() -> dict:
+    flags = os.environ.get("XLA_FLAGS", "")
+    env = {"XLA_FLAGS": f"{flags} {SINGLE_THREAD_XLA_FLAGS}".strip()}
+    if "RLVSIM_CACHE_DIR" in os.environ:
+        env["RLVSIM_CACHE_DIR"] = os.environ["RLVSIM_CACHE_DIR"]
+    return env
+
+
 def _run_on_dask(store, pending, runs_of, payload, workers, scheduler, write):
     from distributed import Client, LocalCluster, as_completed
 
@@ -162,7 +175,7 @@ def _run_on_dask(store, pending, runs_of, payload, workers, scheduler, write):
     if scheduler is None:
         n = workers if workers is not None else (os.cpu_count() or 1)
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                               silence_logs=40)
+                               silence_logs=40, env=worker_environment())
         client = Client(cluster)
     else:
         try:

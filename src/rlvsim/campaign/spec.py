@@ -13,7 +13,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from importlib import resources
 from pathlib import Path
 from typing import Literal
 
@@ -21,7 +20,7 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from rlvsim.campaign.targets import TARGETS, targets_text
-from rlvsim.config import InputError, Q, Strict, load_toml, validate
+from rlvsim.config import InputError, Q, Strict, load_toml, resolve_shipped, shipped_names, validate
 from rlvsim.units import UNITS
 from rlvsim.vehicle.model import SURFACES
 
@@ -346,19 +345,11 @@ def campaign_from_payload(payload: dict) -> Campaign:
 
 
 def shipped_campaigns() -> list[str]:
-    d = resources.files("rlvsim") / "campaigns"
-    return sorted(p.name[:-5] for p in d.iterdir() if p.name.endswith(".toml"))
+    return shipped_names("campaigns")
 
 
 def resolve_campaign_path(name_or_path: str | Path) -> Path:
-    p = Path(name_or_path)
-    if p.is_file():
-        return p
-    candidate = resources.files("rlvsim") / "campaigns" / f"{name_or_path}.toml"
-    if candidate.is_file():
-        return Path(str(candidate))
-    raise InputError(f"campaign: {str(name_or_path)!r} is neither a file nor a shipped campaign; "
-                     f"shipped: {', '.join(shipped_campaigns())}")
+    return resolve_shipped(name_or_path, ("campaigns",), "campaign")
 
 
 def load_campaign(name_or_path: str | Path, runs: int | None = None, metrics_only: bool = False) -> Campaign:
