@@ -198,7 +198,10 @@ def _plot_histograms(ds, out: Path) -> Path:
             ax.set_xlabel(METRICS[name][1])
             ax.set_ylabel("runs")
             ax.grid(alpha=0.3)
-    axes[0, 0].legend(fontsize=8)
+    if axes[0, 0].get_legend_handles_labels()[0]:
+        axes[0, 0].legend(fontsize=8)
+    else:  # no completed run: say so instead of leaving empty axes unexplained
+        fig.suptitle("no completed run: no metrics to show")
     path = out / "histograms.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)
