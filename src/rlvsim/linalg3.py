@@ -93,13 +93,28 @@ def sym_eigvals(S):
 
 
 def singular_values(M):
-    """Singular values of a 3x3 matrix, descending: square roots of eig(M^T M).
+    """Singular values of a 3x3 matrix, descending, each to high relative accuracy.
 
-    Accurate relative to the largest one (absolute error ~ eps sigma_max^2 / sigma),
-    which is what a condition test against ``sigma_max`` needs.
+    The largest comes from the eigenvalues of ``M^T M`` (``sym_eigvals``, accurate for
+    the largest one). The other two come from the invariants of ``M^T M`` that need no
+    cancellation: ``lambda2 lambda3 = det(M)^2 / lambda1`` and
+    ``lambda2 + lambda3 = (|adj M|_F^2 - lambda2 lambda3) / lambda1``, then the roots of
+    that quadratic (the smaller as product over larger). Directly from the eigenvalues,
+    the smallest singular value would carry an absolute error of about
+    ``sqrt(eps) sigma_max``, which is what a condition test cannot afford.
     """
-    MtM = mm(jnp.swapaxes(M, -1, -2), M)
-    return jnp.sqrt(jnp.maximum(sym_eigvals(MtM), 0.0))
+    l1 = jnp.maximum(sym_eigvals(mm(jnp.swapaxes(M, -1, -2), M))[..., 0], 0.0)
+    adj = _adjugate(M)
+    I2 = jnp.sum(adj * adj, axis=(-2, -1))
+    d = det(M)
+    safe_l1 = jnp.where(l1 > 0.0, l1, 1.0)
+    prod = d * d / safe_l1
+    total = jnp.maximum((I2 - prod) / safe_l1, 0.0)
+    disc = jnp.maximum(total * total - 4.0 * prod, 0.0)
+    l2 = 0.5 * (total + jnp.sqrt(disc))
+    l3 = jnp.where(l2 > 0.0, prod / jnp.where(l2 > 0.0, l2, 1.0), 0.0)
+    lam = jnp.stack([l1, l2, jnp.minimum(l3, l2)], axis=-1)
+    return jnp.where((l1 > 0.0)[..., None], jnp.sqrt(jnp.maximum(lam, 0.0)), 0.0)
 
 
 def regularised_solve(M, rhs, rel_threshold):

@@ -110,10 +110,6 @@ class ActuatorFaults:
     stuck: jnp.ndarray
 
 
-def no_faults() -> ActuatorFaults:
-    return ActuatorFaults(onset_time=jnp.full(3, jnp.inf), effectiveness=jnp.ones(3), stuck=jnp.zeros(3))
-
-
 @pytree_dataclass
 class PlantParams:
     """Everything the plant's equations depend on. ``density_scale`` multiplies rho;
