@@ -26,7 +26,7 @@ from ``--agreement``), what was reduced and how, and the SHA-256 of every source
 The gzip output is deterministic (mtime 0, no file name), so re-running on the same
 input rewrites identical bytes.
 
-Usage (from anywhere)::
+Usage (from anywhere, with rlvsim installed: the variable list is the package's)::
 
     python tools/reduce_nesc.py [DATA_DIR] [--out OUT_DIR] [--agreement NOSA.txt]
 
@@ -46,6 +46,8 @@ import re
 import sys
 from pathlib import Path
 
+from rlvsim.verify.reference import NESC_VARIABLES
+
 REPO_ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_DATA_DIR = REPO_ROOT / ".." / "shared" / "nesc" / "data"
 DEFAULT_OUT_DIR = REPO_ROOT / "src" / "rlvsim" / "verify" / "data"
@@ -58,39 +60,8 @@ GRID_STEP_S = 0.1
 #: float32 times are off by at most 7.6e-7 s; its rows are 0.01 s apart.
 TIME_TOLERANCE_S = 1e-4
 
-#: The variable set V without ``time``, in the order written (same order as
-#: ``rlvsim.verify.reference.NESC_VARIABLES``; a test checks they agree).
-COLUMNS: tuple[str, ...] = (
-    "altitudeMsl_ft",
-    "latitude_deg",
-    "longitude_deg",
-    "gePosition_ft_X",
-    "gePosition_ft_Y",
-    "gePosition_ft_Z",
-    "feVelocity_ft_s_X",
-    "feVelocity_ft_s_Y",
-    "feVelocity_ft_s_Z",
-    "eulerAngle_deg_Yaw",
-    "eulerAngle_deg_Pitch",
-    "eulerAngle_deg_Roll",
-    "bodyAngularRateWrtEi_deg_s_Roll",
-    "bodyAngularRateWrtEi_deg_s_Pitch",
-    "bodyAngularRateWrtEi_deg_s_Yaw",
-    "localGravity_ft_s2",
-    "ambientTemperature_dgR",
-    "ambientPressure_lbf_ft2",
-    "airDensity_slug_ft3",
-    "speedOfSound_ft_s",
-    "mach",
-    "dynamicPressure_lbf_ft2",
-    "trueAirspeed_nmi_h",
-    "aero_bodyForce_lbf_X",
-    "aero_bodyForce_lbf_Y",
-    "aero_bodyForce_lbf_Z",
-    "aero_bodyMoment_ftlbf_L",
-    "aero_bodyMoment_ftlbf_M",
-    "aero_bodyMoment_ftlbf_N",
-)
+#: The variable set V without ``time``, in the order written: the package's own list.
+COLUMNS: tuple[str, ...] = NESC_VARIABLES
 
 _FILE_RE = re.compile(r"^Atmos_(\d\d)_sim_(\d\d)\.csv$")
 _AGREEMENT_MARK = "<!-- The NASA Open Source Agreement 1.3 follows verbatim. -->"

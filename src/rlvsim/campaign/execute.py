@@ -32,15 +32,22 @@ def compute_chunk(payload_json: str, controller: str, start: int, stop: int, pad
     Pure function of its arguments: any process computes the same numbers.
     """
     from rlvsim._cache import enable_compilation_cache
-    from rlvsim.campaign.draws import draws_si, in_file_units
-    from rlvsim.campaign.kernel import chunk_metrics, history_stride, kernel_for, success_of
+    from rlvsim.campaign.draws import draws_si
+    from rlvsim.campaign.kernel import kernel_for
 
     enable_compilation_cache()
     kernel = kernel_for(payload_json, controller)
-    campaign = kernel.campaign
     runs = np.arange(start, stop)
-    values = draws_si(campaign, runs)
-    rec = kernel(values, runs, pad_to)
+    values = draws_si(kernel.campaign, runs)
+    return chunk_result(kernel, values, kernel(values, runs, pad_to))
+
+
+def chunk_result(kernel, values: np.ndarray, rec: dict) -> dict:
+    """The store's arrays of a chunk from its draws (SI) and the kernel's records."""
+    from rlvsim.campaign.draws import in_file_units
+    from rlvsim.campaign.kernel import chunk_metrics, history_stride, success_of
+
+    campaign = kernel.campaign
     metrics = chunk_metrics(rec, campaign.spec.output.metrics_start, kernel.deflection_limit_deg)
     status = rec["status"].astype(np.int8)
     result = {

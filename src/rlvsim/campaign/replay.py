@@ -37,8 +37,12 @@ class Replay:
 
 def replay_run(store_path, run: int, controller: str | None = None) -> Replay:
     """Rerun run ``run`` of a store by itself (a batch of one, padded) and read its stored values."""
-    from rlvsim.campaign.execute import compute_chunk
+    from rlvsim._cache import enable_compilation_cache
+    from rlvsim.campaign.draws import draws_si
+    from rlvsim.campaign.execute import chunk_result
     from rlvsim.campaign.kernel import MIN_LANES, kernel_for
+
+    enable_compilation_cache()
 
     store = CampaignStore.open(store_path)
     if not 0 <= run < store.runs:
@@ -52,12 +56,10 @@ def replay_run(store_path, run: int, controller: str | None = None) -> Replay:
     if not store.done()[c, run]:
         raise InputError(f"RUN: run {run} ({controller}) has not been computed yet; resume the campaign first")
     stored = {k: np.asarray(store.group[k][c, run]) for k in COMPARED}
-    replayed = {k: v[0] for k, v in compute_chunk(store.payload_json, controller, run, run + 1, MIN_LANES).items()
-                if k in COMPARED}
     kernel = kernel_for(store.payload_json, controller)
-    from rlvsim.campaign.draws import draws_si
-
-    rec = kernel(draws_si(kernel.campaign, [run]), np.array([run]), MIN_LANES)
+    values = draws_si(kernel.campaign, [run])
+    rec = kernel(values, np.array([run]), MIN_LANES)  # alone: one run, padded like any chunk
+    replayed = {k: v[0] for k, v in chunk_result(kernel, values, rec).items() if k in COMPARED}
     records = {k: (v if k == "t" else v[0]) for k, v in rec.items()}
     return Replay(run=run, controller=controller, stored=stored, replayed=replayed, records=records)
 

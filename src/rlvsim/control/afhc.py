@@ -15,6 +15,7 @@ import jax.numpy as jnp
 
 from rlvsim._pytree import pytree_dataclass
 from rlvsim.control.cafhc import CafhcParams, tracking_control, tracking_signals
+from rlvsim.control.fuzzy import n_rules
 from rlvsim.control.tracking import AdaptiveParameters, adaptive_advance, adaptive_zeros
 from rlvsim.dynamics.rigid_body import plant_input
 
@@ -32,7 +33,7 @@ class AFHC:
     name: str = "afhc"
 
     def init(self, p: CafhcParams, meas) -> AfhcState:
-        W = p.sets.centres.shape[1] ** 3
+        W = n_rules(p.sets)
         return AfhcState(theta_f=adaptive_zeros((3,), W), theta_g=adaptive_zeros((3, 3), W), n_regularised=jnp.asarray(0))
 
     def step(self, p: CafhcParams, st: AfhcState, t, meas):

@@ -27,7 +27,7 @@ import jax.numpy as jnp
 from rlvsim import linalg3 as la
 from rlvsim._pytree import pytree_dataclass
 from rlvsim.control.attitude_model import attitude_model
-from rlvsim.control.fuzzy import FuzzySets, basis
+from rlvsim.control.fuzzy import FuzzySets, basis, n_rules
 from rlvsim.control.tracking import (AdaptiveParameters, SineCommand, adaptive_advance, adaptive_zeros, blend_weight,
                                      command, fuzzy_estimate, regularised_solve, sgn)
 from rlvsim.dynamics.rigid_body import plant_input
@@ -111,7 +111,7 @@ class CAFHC:
     name: str = "cafhc"
 
     def init(self, p: CafhcParams, meas) -> CafhcState:
-        W = p.sets.centres.shape[1] ** 3
+        W = n_rules(p.sets)
         return CafhcState(theta_f=adaptive_zeros((3,), W), theta_g=adaptive_zeros((3, 3), W), xhat_dot=meas.euler_rates,
                           m_f=jnp.zeros(3), m_g=jnp.zeros((3, 3)), n_regularised=jnp.asarray(0))
 
