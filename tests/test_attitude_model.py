@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from rlvsim._pytree import replace
-from rlvsim.control.attitude_model import (
+from rlvsim.dynamics.attitude_model import (
     attitude_model,
     euler_acceleration_terms,
     paper_coefficients,

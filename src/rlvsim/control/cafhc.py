@@ -26,7 +26,7 @@ import jax.numpy as jnp
 
 from rlvsim import linalg3 as la
 from rlvsim._pytree import pytree_dataclass
-from rlvsim.control.attitude_model import attitude_model
+from rlvsim.dynamics.attitude_model import attitude_model
 from rlvsim.control.fuzzy import FuzzySets, basis, n_rules
 from rlvsim.control.tracking import (AdaptiveParameters, SineCommand, adaptive_advance, adaptive_zeros, blend_weight,
                                      command, fuzzy_estimate, regularised_solve, sgn)

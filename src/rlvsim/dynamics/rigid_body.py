@@ -24,6 +24,7 @@ import jax.numpy as jnp
 
 from rlvsim import linalg3 as la
 from rlvsim._pytree import pytree_dataclass
+from rlvsim.dynamics.attitude_model import attitude_model
 from rlvsim.dynamics.rotations import (
     dcm_from_quaternion,
     euler_from_dcm,
@@ -312,8 +313,6 @@ def perturbation_acceleration_B(t, p: PlantParams, out: FlightOutputs, deflectio
 
     ``deflection``: the deflections as the aerodynamics see them (after a loss of
     effectiveness); default the surfaces' positions ``out.deflection``."""
-    from rlvsim.control.attitude_model import attitude_model  # the paper's model of the plant itself
-
     d = p.perturbation
     f, g = attitude_model(p.vehicle, out)
     dist = d.d_bias + d.d_amplitude * jnp.sin(d.d_frequency * t)

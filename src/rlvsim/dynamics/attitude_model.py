@@ -1,5 +1,9 @@
 """Control-oriented attitude model of the paper, eq. (8)-(15) and (20).
 
+It lives with the plant because both sides use it: the plant realises the paper's
+Delta f, Delta g with it (``rigid_body.perturbation_acceleration_B``), and the
+controllers invert it with their nominal vehicle. It imports nothing from ``control/``.
+
 The controller works on the Euler angles ``x = [phi, theta, psi]`` (rad) and the
 deflections ``u = [da, de, dr]`` (rad, aileron, elevator, rudder):
 
@@ -59,14 +63,18 @@ term depends on ``phi, theta`` and the rates, not on ``psi``, despite its name
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from rlvsim import linalg3 as la
-from rlvsim.dynamics.rigid_body import FlightOutputs
 from rlvsim.dynamics.rotations import euler_kinematics_matrix
 from rlvsim.vehicle.model import LinearAero, MassProperties, Vehicle
+
+if TYPE_CHECKING:  # the plant's outputs; only a type here, so the plant can import this module
+    from rlvsim.dynamics.rigid_body import FlightOutputs
 
 __all__ = [
     "paper_coefficients",
