@@ -160,6 +160,7 @@ class Case1Model:
     eps_g: np.ndarray  # (3, 3)
     centres: np.ndarray  # (3, N) fuzzy-set centres, rad
     widths: np.ndarray  # (3, N)
+    fuzzy_input: str  # "attitude" or "error": what the fuzzy basis is fed
     Rx: float
     R0: float
     regularisation: float
@@ -204,9 +205,13 @@ class Case1Model:
         else:
             centres = half[:, None] * np.linspace(-1.0, 1.0, n)[None, :]
             widths = np.repeat((2.0 * half / (n - 1))[:, None] * c.fuzzy_width_factor, n, axis=1)
-        centres = centres + vec(c.fuzzy_centre)[:, None]
-        # initial state from the flight condition (flat Earth: I = N)
         i = spec.initial
+        if c.fuzzy_centre is not None:
+            centre = vec(c.fuzzy_centre)
+        else:  # the sets sit on the initial attitude (attitude inputs) or on zero error
+            centre = vec((i.roll, i.pitch, i.yaw)) if c.fuzzy_input == "attitude" else np.zeros(3)
+        centres = centres + centre[:, None]
+        # initial state from the flight condition (flat Earth: I = N)
         if i.velocity_ned is not None or i.airspeed is not None or i.body_rates_relative_to != "inertial":
             raise ValueError("numpy peer: the initial velocity must be given as Mach along alpha, beta")
         _, sound = us76_density(i.altitude)
@@ -237,7 +242,7 @@ class Case1Model:
             k1=vec(c.k1), k2=vec(c.k2), PB=np.array(PB), r=r, beta=vec(c.beta), alpha_F=vec(c.alpha_F),
             gamma_f=vec(c.gamma_f), gamma_g=np.full((3, 3), c.gamma_g), gamma_eps=vec(c.gamma_eps),
             eta_f=vec(c.eta_f), eta_g=np.full((3, 3), c.eta_g), eps_f=vec(c.eps_f), eps_g=np.full((3, 3), c.eps_g),
-            centres=centres, widths=widths, Rx=float(c.Rx), R0=float(c.R0), regularisation=float(c.regularisation),
+            centres=centres, widths=widths, fuzzy_input=c.fuzzy_input, Rx=float(c.Rx), R0=float(c.R0), regularisation=float(c.regularisation),
             dt_sample=dt_sample, substeps=int(round(dt_sample / sim.step)), duration=float(sim.duration),
             save_every=int(round(sim.output_interval / dt_sample)), initial_state=x0,
             initial_deflection=vec(i.deflections))
@@ -400,7 +405,7 @@ def controller_step(m: Case1Model, st: ControllerState, t: float, meas: Measurem
     s = m.PB[:, 0] * e + m.PB[:, 1] * edot
     f, g = attitude_model(m, meas)
     norm_e = math.sqrt(e @ e)
-    xi = fuzzy_basis(m, e) if norm_e <= m.Rx else np.zeros(m.centres.shape[1] ** 3)
+    xi = fuzzy_basis(m, x if m.fuzzy_input == "attitude" else e) if norm_e <= m.Rx else np.zeros(m.centres.shape[1] ** 3)
     # tracking controller (24)-(25)
     df_hat = st.theta_f @ xi
     dg_hat = st.theta_g @ xi

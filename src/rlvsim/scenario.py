@@ -136,6 +136,37 @@ class OpenLoopSection(Strict):
         return jnp.asarray(self.times), jnp.asarray(list(zip(*cols)), dtype=float)
 
 
+def _aero_factors_section():
+    """``[plant.aero_factors]``: one optional factor per aerodynamic derivative of the vehicle."""
+    from pydantic import create_model
+
+    from rlvsim.vehicle.model import AERO_COEFFICIENTS
+
+    fields = {name: (Q("dimensionless", ge=-10, le=10), None) for name in AERO_COEFFICIENTS}
+    return create_model("AeroFactorsSection", __base__=Strict, **fields)
+
+
+AeroFactorsSection = _aero_factors_section()
+
+
+class PlantActuatorsSection(Strict):
+    """Actuators of the plant that differ from the vehicle file's (the controllers model
+    none): per surface (aileron, elevator, rudder)."""
+
+    time_constant: QVec("time", 3, ge=0, le=10) = None
+    rate_limit: QVec("angular_rate", 3, gt=0) = None
+    position_limit: QVec("angle", 3, gt=0, le=math.pi / 2) = None
+
+
+class PlantSection(Strict):
+    """How the flown plant differs from the vehicle file, which stays the controllers'
+    nominal model: ``aero_factors`` multiply the plant's derivatives (``Cm_alpha = 1.5``
+    flies 1.5 Cm_alpha); ``actuators`` replace the plant's actuator lag and limits."""
+
+    aero_factors: AeroFactorsSection = None
+    actuators: PlantActuatorsSection = None
+
+
 class ScenarioFile(Strict):
     scenario: ScenarioInfo
     earth: EarthSection = EarthSection()
@@ -150,6 +181,7 @@ class ScenarioFile(Strict):
     disturbance: DisturbanceSection | None = None
     measurement: MeasurementSection | None = None
     cafhc: CafhcSection | None = None
+    plant: PlantSection | None = None
 
 
 class Scenario:
@@ -187,6 +219,8 @@ class Scenario:
         when ``perturbed`` (docs/paper-notes.md)."""
         vehicle = self.vehicle
         pert = self.spec.perturbation if perturbed else None
+        if perturbed and self.spec.plant is not None:
+            vehicle = mismatched_vehicle(vehicle, self.spec.plant)
         if pert is not None and pert.mode == "aero_scale":
             vehicle = scaled_moment_aero(vehicle, pert.f_scale, pert.g_scale)
         return PlantParams(earth=self.earth(), wind=self.wind(), vehicle=vehicle,
@@ -204,6 +238,22 @@ class Scenario:
 
 # one compiled program instead of a hundred eager operations (each compiled on its own)
 _initial_state_jit = jax.jit(initial_state, static_argnames=("body_rates_relative_to",))
+
+
+def mismatched_vehicle(vehicle: Vehicle, plant: PlantSection) -> Vehicle:
+    """The vehicle that the plant flies: ``plant.aero_factors`` applied to its
+    derivatives and ``plant.actuators`` replacing its actuators' lag and limits."""
+    from rlvsim._pytree import replace
+
+    if plant.aero_factors is not None:
+        a = vehicle.aero
+        factors = {k: f for k, f in plant.aero_factors.model_dump().items() if f is not None}
+        vehicle = replace(vehicle, aero=replace(a, **{k: getattr(a, k) * f for k, f in factors.items()}))
+    if plant.actuators is not None:
+        act = vehicle.actuators
+        changes = {k: jnp.asarray(v) for k, v in plant.actuators.model_dump().items() if v is not None}
+        vehicle = replace(vehicle, actuators=replace(act, **changes))
+    return vehicle
 
 
 def scaled_moment_aero(vehicle: Vehicle, f_scale, g_scale) -> Vehicle:

@@ -30,6 +30,7 @@ class AfhcState:
 @dataclasses.dataclass(frozen=True)
 class AFHC:
     region_variable: str = "error"
+    fuzzy_input: str = "attitude"
     name: str = "afhc"
 
     def init(self, p: CafhcParams, meas) -> AfhcState:
@@ -38,7 +39,7 @@ class AFHC:
 
     def step(self, p: CafhcParams, st: AfhcState, t, meas):
         g_ = p.gains
-        sig = tracking_signals(p, t, meas, self.region_variable)
+        sig = tracking_signals(p, t, meas, self.region_variable, self.fuzzy_input)
         s, xi = sig["s"], sig["xi"]
         theta_f, theta_g = st.theta_f.value, st.theta_g.value
         u_T, _, _, ill = tracking_control(p, sig, theta_f, theta_g)
@@ -48,6 +49,7 @@ class AFHC:
         zero3 = jnp.zeros(3)
         info = dict(command=sig["yd"], error=sig["e"], tau=jnp.zeros(()), u_T=u_T, u_H=zero3, eps_F=zero3,
                     theta_f_norm=jnp.sqrt(jnp.sum(theta_f**2)), theta_g_norm=jnp.sqrt(jnp.sum(theta_g**2)),
-                    m_f_norm=jnp.zeros(()), m_g_norm=jnp.zeros(()), n_regularised=st.n_regularised)
+                    m_f_norm=jnp.zeros(()), m_g_norm=jnp.zeros(()), xi_max=jnp.max(xi),
+                    n_regularised=st.n_regularised)
         return new, plant_input(deflection_command=u_T), info
 CONTROLLER = AFHC

@@ -8,9 +8,13 @@ Adaptive parameters, the identification model's rate estimate and the boundary
 estimates are the controller's state, integrated by explicit Euler at the sample
 period. Interpretations (docs/paper-notes.md):
 
-* ``region_variable = "error"`` (default): the fuzzy region ``Omega`` and the fuzzy
-  inputs are the tracking-error vector (rad); ``"attitude"``: the attitude angles,
-  the literal reading of NOTES.md item 14;
+* ``region_variable = "error"`` (default): the fuzzy region ``Omega`` (and the blend
+  of eq. 62) is measured on the tracking-error vector (rad); ``"attitude"``: on the
+  attitude angles, the literal reading of NOTES.md item 14;
+* ``fuzzy_input = "attitude"`` (default): the fuzzy basis (23) is fed the attitude
+  angles ``x_i``, as the paper writes (the membership functions are "for flight
+  attitude x_i"), with sets centred on a stated attitude; ``"error"``: fed the
+  tracking error. The fuzzy input is kept separate from the region variable;
 * outside ``Omega`` the fuzzy basis is zero (the paper, Section 3.2.2);
 * the indices of (37), (49), (54) run over the column j of g (NOTES.md item 15);
 * every ``sgn`` has an optional boundary layer (NOTES.md item 16; 0 = the paper);
@@ -76,8 +80,11 @@ class CafhcState:
     n_regularised: jnp.ndarray
 
 
-def tracking_signals(p: CafhcParams, t, meas, region_variable: str):
-    """Errors, model, fuzzy basis and the tracking-controller ingredients at one sample."""
+def tracking_signals(p: CafhcParams, t, meas, region_variable: str, fuzzy_input: str = "attitude"):
+    """Errors, model, fuzzy basis and the tracking-controller ingredients at one sample.
+
+    ``region_variable`` (``"error"`` or ``"attitude"``) is the vector whose norm decides
+    ``Omega`` and the blend; ``fuzzy_input`` (the same choices) is what the basis is fed."""
     x = jnp.stack([meas.roll, meas.pitch, meas.yaw])
     xdot = meas.euler_rates
     yd, yd_dot, yd_ddot = command(p.command, t)
@@ -89,7 +96,7 @@ def tracking_signals(p: CafhcParams, t, meas, region_variable: str):
     z = e if region_variable == "error" else x
     norm_z = jnp.sqrt(la.dot(z, z))
     inside = norm_z <= p.Rx
-    xi = basis(p.sets, z) * inside
+    xi = basis(p.sets, e if fuzzy_input == "error" else x) * inside
     return dict(x=x, xdot=xdot, yd=yd, yd_ddot=yd_ddot, e=e, s=s, KE=KE, f=f, g=gm, xi=xi, norm_z=norm_z)
 
 
@@ -108,6 +115,7 @@ class CAFHC:
     """The paper's compound controller behind the ``Controller`` interface."""
 
     region_variable: str = "error"
+    fuzzy_input: str = "attitude"
     name: str = "cafhc"
 
     def init(self, p: CafhcParams, meas) -> CafhcState:
@@ -117,7 +125,7 @@ class CAFHC:
 
     def step(self, p: CafhcParams, st: CafhcState, t, meas):
         g_ = p.gains
-        sig = tracking_signals(p, t, meas, self.region_variable)
+        sig = tracking_signals(p, t, meas, self.region_variable, self.fuzzy_input)
         s, xi, f, gm = sig["s"], sig["xi"], sig["f"], sig["g"]
         theta_f, theta_g = st.theta_f.value, st.theta_g.value
         u_T, df_hat, dg_hat, ill_T = tracking_control(p, sig, theta_f, theta_g)
@@ -145,6 +153,6 @@ class CAFHC:
         info = dict(command=sig["yd"], error=sig["e"], tau=tau, u_T=u_T, u_H=u_H, eps_F=eps_F,
                     theta_f_norm=jnp.sqrt(jnp.sum(theta_f**2)), theta_g_norm=jnp.sqrt(jnp.sum(theta_g**2)),
                     m_f_norm=jnp.sqrt(jnp.sum(st.m_f**2)), m_g_norm=jnp.sqrt(jnp.sum(st.m_g**2)),
-                    n_regularised=st.n_regularised)
+                    xi_max=jnp.max(xi), n_regularised=st.n_regularised)
         return new, plant_input(deflection_command=u), info
 CONTROLLER = CAFHC

@@ -90,10 +90,13 @@ class CafhcSection(Strict):
     Rx: Q("angle", gt=0)
     R0: Q("angle", ge=0)
     region_variable: Literal["error", "attitude"] = "error"
+    #: what the fuzzy basis (23) is fed: the attitude angles (the paper) or the tracking error
+    fuzzy_input: Literal["attitude", "error"] = "attitude"
     boundary_layer: Q("dimensionless", ge=0) = 0.0
     regularisation: Q("dimensionless", gt=0, lt=1) = 1e-6
     fuzzy_sets: int = 5
-    fuzzy_centre: QVec("angle", 3) = (0.0, 0.0, 0.0)
+    #: centre of the sets per input; absent: the initial attitude (fuzzy_input "attitude") or 0 ("error")
+    fuzzy_centre: QVec("angle", 3) = None
     fuzzy_half_range: QVec("angle", 3, gt=0) = None
     fuzzy_width_factor: Q("dimensionless", gt=0) = 1.0
 
@@ -111,10 +114,20 @@ class CafhcSection(Strict):
         return self
 
 
-def fuzzy_sets_of(c: CafhcSection) -> FuzzySets:
+def fuzzy_centre_of(c: CafhcSection, initial_attitude=(0.0, 0.0, 0.0)) -> tuple[float, float, float]:
+    """The sets' centre per input (rad): ``fuzzy_centre`` when given, else the scenario's
+    initial attitude for attitude inputs and zero for error inputs."""
+    if c.fuzzy_centre is not None:
+        return tuple(c.fuzzy_centre)
+    return tuple(float(a) for a in initial_attitude) if c.fuzzy_input == "attitude" else (0.0, 0.0, 0.0)
+
+
+def fuzzy_sets_of(c: CafhcSection, initial_attitude=(0.0, 0.0, 0.0)) -> FuzzySets:
+    """Gaussian sets spread over ``fuzzy_half_range`` (default Rx) about ``fuzzy_centre_of``."""
     half = c.fuzzy_half_range if c.fuzzy_half_range is not None else (c.Rx,) * 3
     base = uniform_sets(c.fuzzy_sets, half, c.fuzzy_width_factor)
-    return FuzzySets(centres=base.centres + jnp.asarray(c.fuzzy_centre)[:, None], widths=base.widths)
+    centre = fuzzy_centre_of(c, initial_attitude)
+    return FuzzySets(centres=base.centres + jnp.asarray(centre)[:, None], widths=base.widths)
 
 
 def gains_of(c: CafhcSection) -> AdaptiveGains:

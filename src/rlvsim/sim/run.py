@@ -95,8 +95,9 @@ def controller_params(scenario: Scenario, controller_name: str):
     if c is None:
         raise InputError(f"{scenario.source}: [cafhc]: the scenario has no controller gains; "
                          f"add a [cafhc] section to fly it with {controller_name!r}")
-    ctrl = CONTROLLERS[controller_name](region_variable=c.region_variable)
-    params = CafhcParams(nominal=scenario.vehicle, gains=gains_of(c), sets=fuzzy_sets_of(c),
+    ctrl = CONTROLLERS[controller_name](region_variable=c.region_variable, fuzzy_input=c.fuzzy_input)
+    i = scenario.spec.initial
+    params = CafhcParams(nominal=scenario.vehicle, gains=gains_of(c), sets=fuzzy_sets_of(c, (i.roll, i.pitch, i.yaw)),
                          command=scenario.spec.command.params(), Rx=c.Rx, R0=c.R0,
                          boundary_layer=c.boundary_layer, regularisation=c.regularisation,
                          dt=1.0 / scenario.spec.controller.sample_rate)
@@ -143,9 +144,15 @@ def simulate(scenario: Scenario | str, controller: str = "cafhc") -> SimulationR
     ds["tau"] = (("time",), np.asarray(info["tau"])[keep], {"units": "1", "long_name": "blend weight tau, eq. (62)"})
     ds["deflection_command"] = (("time", "surface"), np.asarray(_u.deflection_command)[keep] * R2D,
                                 {"units": "deg", "long_name": "commanded deflection"})
+    for key, long_name in (("u_T", "tracking controller's deflection u_T, eq. (25)"),
+                           ("u_H", "stabilisation controller's deflection u_H, eq. (49)")):
+        ds[key] = (("time", "surface"), np.asarray(info[key])[keep] * R2D, {"units": "deg", "long_name": long_name})
+    ds["eps_F_norm"] = (("time",), np.linalg.norm(np.asarray(info["eps_F"])[keep], axis=-1) * R2D,
+                        {"units": "deg/s", "long_name": "norm of the identification error eps_F, eq. (34)"})
     for key, long_name in (("theta_f_norm", "norm of the fuzzy parameters theta_f"),
                            ("theta_g_norm", "norm of the fuzzy parameters theta_g"),
                            ("m_f_norm", "norm of the boundary estimates m_f"),
-                           ("m_g_norm", "norm of the boundary estimates m_g")):
+                           ("m_g_norm", "norm of the boundary estimates m_g"),
+                           ("xi_max", "largest fuzzy basis function, eq. (23)")):
         ds[key] = (("time",), np.asarray(info[key])[keep], {"units": "1", "long_name": long_name})
     return SimulationResult(dataset=ds, status=status, t_fail=t_fail, scenario=scenario.name, controller=controller)
