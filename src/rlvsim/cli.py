@@ -72,37 +72,60 @@ def run_command(
 @app.command("reproduce")
 def reproduce_command(
     out: Path = typer.Option(Path("results/paper"), "--out", "-o", help="Output folder."),
+    beyond: bool = typer.Option(True, "--beyond/--paper-only",
+                                help="Also fly the scenarios beyond the paper (the report's last section)."),
 ):
-    """Reproduce the paper: both flight cases with CAFHC and AFHC, Figures 3-8, metrics, report."""
+    """Reproduce the paper: both flight cases with CAFHC and AFHC, Figures 3-8, metrics, report;
+    then the scenarios beyond the paper that make CAFHC's compound parts act."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from rlvsim.analysis.metrics import metrics_table, to_markdown, write_metrics
-    from rlvsim.analysis.plots import paper_figures
-    from rlvsim.analysis.report import write_report
-    from rlvsim.sim.run import simulate
+    from rlvsim.analysis.reproduce import BEYOND_THE_PAPER, CONTROLLERS, PAPER_CASES, reproduce
 
-    runs: dict[str, dict] = {"case1": {}, "case2": {}}
-    jobs = [(case, ctrl) for case in runs for ctrl in ("cafhc", "afhc")]
+    n_runs = len(CONTROLLERS) * (len(PAPER_CASES) + (len(BEYOND_THE_PAPER) if beyond else 0))
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
                   TimeElapsedColumn(), console=console, transient=True) as progress:
-        task = progress.add_task("simulating", total=len(jobs))
-        for case, ctrl in jobs:
-            progress.update(task, description=f"{case} with {ctrl.upper()}")
-            try:
-                result = simulate(case, ctrl)
-            except InputError as exc:
-                _fail(str(exc))
-            result.to_netcdf(out / f"{case}_{ctrl}.nc")
-            runs[case][ctrl] = result.dataset
-            progress.advance(task)
-    figures = paper_figures(runs["case1"], runs["case2"], out)
-    table = metrics_table([ds for case in runs.values() for ds in case.values()])
-    csv_path, md_path = write_metrics(table, out)
-    notes = (Path(__file__).parent / "reproduce_notes.md").read_text()
-    report = write_report(out, [f for f in figures if f.suffix == ".png"], table, notes_md=notes,
-                          title="rlvsim: reproduction of Mao et al., CAFHC vs AFHC")
-    console.print(to_markdown(table))
-    console.print(f"wrote {len(figures)} figure files, {csv_path.name}, {md_path.name} and {report} in {out}")
+        task = progress.add_task("simulating", total=n_runs + 1)
+        started = []
+
+        def step(label: str):
+            if started:
+                progress.advance(task)
+            started.append(label)
+            progress.update(task, description=label)
+
+        try:
+            done = reproduce(out, progress=step, beyond=beyond)
+        except InputError as exc:
+            _fail(str(exc))
+        progress.advance(task)
+    console.print(_summary_table(done["table"], "The paper's cases (errors after 2 s; deflections as commanded)"))
+    if done["comparison"]:
+        cmp = Table(title="Beyond the paper: CAFHC against AFHC", title_justify="left")
+        for col in ("scenario", "CAFHC rms", "AFHC rms", "max tau", "verdict"):
+            cmp.add_column(col, overflow="fold")
+        for r in done["comparison"]:
+            cmp.add_row(r["scenario"], f"{r['cafhc_rms_sum_deg']:.3g}", f"{r['afhc_rms_sum_deg']:.3g}",
+                        f"{r['tau_max']:.2g}", r["verdict"])
+        console.print(cmp)
+    claims = Table(title="The paper's claims", title_justify="left")
+    for col in ("claim", "rlvsim", "verdict"):
+        claims.add_column(col, overflow="fold")
+    for r in done["claims"]:
+        claims.add_row(r["claim"], r["rlvsim"], r["verdict"])
+    console.print(claims)
+    console.print(f"wrote {len(done['figures'])} figure files, {done['metrics_csv'].name}, {done['metrics_md'].name} "
+                  f"and {done['report']} in {out}")
+
+
+def _summary_table(table, title: str) -> Table:
+    """A compact rich table of a metrics DataFrame: one row per case, controller and channel."""
+    t = Table(title=title, title_justify="left")
+    for col in ("case", "ctrl", "channel", "max err", "rms err", "max cmd", "beyond limit (s)"):
+        t.add_column(col, justify="left" if col in ("case", "ctrl", "channel") else "right", overflow="fold")
+    for r in table.itertuples(index=False):
+        t.add_row(r.case, r.controller.upper(), r.channel, f"{r.max_abs_error_deg:.3g}", f"{r.rms_error_deg:.3g}",
+                  f"{r.max_abs_deflection_command_deg:.3g}", f"{r.time_command_beyond_limit_s:.3g}")
+    return t
 
 
 @app.command("list")

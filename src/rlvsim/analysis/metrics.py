@@ -3,7 +3,8 @@
 A run is an ``xarray.Dataset`` with ``time`` (s), ``error(time, channel)`` and
 ``deflection(time, surface)`` (deg, per their ``units`` attribute) and the attrs
 ``scenario``, ``controller``, ``status`` (``"COMPLETED"`` or a failure name) and
-``deflection_limit_deg``. Each channel is paired with the surface that mainly
+``deflection_limit_deg`` (or per surface ``deflection_limits_deg``, aileron, elevator,
+rudder). Each channel is paired with the surface that mainly
 drives it: roll-aileron, pitch-elevator, yaw-rudder.
 
 Definitions (one row per run and channel):
@@ -12,7 +13,14 @@ Definitions (one row per run and channel):
 - ``rms_error_deg``: time-weighted RMS of the error over the same window,
   ``sqrt(trapz(e^2, t) / (t_last - t_first))`` (robust to uneven sampling; equal
   to the sample RMS for uniform sampling up to the end-point weights).
-- ``max_abs_deflection_deg``: max |deflection| of the paired surface, whole run.
+- ``max_abs_deflection_deg``: max |deflection| of the paired surface, whole run (its
+  position, after the actuator's limiter).
+- ``max_abs_deflection_command_deg``: max |commanded deflection| of the paired surface,
+  whole run: the controller's output *before* the limiter, which is what a deflection
+  limit is judged on (NaN when the run records no ``deflection_command``).
+- ``time_command_beyond_limit_s``: time the paired surface's command is beyond its
+  limit, ``|delta_c| > limit + limit_tolerance_deg`` (trapezoidal sample weights as
+  below; NaN without ``deflection_command``).
 - ``time_at_limit_s``: time the paired surface is at (or beyond) the limit,
   ``|delta| >= limit - limit_tolerance_deg``, integrated with trapezoidal sample
   weights (each sample owns half of each adjacent interval). A sample run held at
@@ -45,7 +53,8 @@ DEFAULT_DEFLECTION_LIMIT_DEG = 20.0
 #: Columns of :func:`metrics_table`, in order.
 COLUMNS = [
     "case", "controller", "channel", "surface", "status", "completed", "t_end_s", "t_start_s",
-    "max_abs_error_deg", "rms_error_deg", "max_abs_deflection_deg", "time_at_limit_s",
+    "max_abs_error_deg", "rms_error_deg", "max_abs_deflection_deg", "max_abs_deflection_command_deg",
+    "time_at_limit_s", "time_command_beyond_limit_s",
 ]
 #: Column -> human header with units (Markdown and HTML tables).
 HEADERS = {
@@ -60,7 +69,9 @@ HEADERS = {
     "max_abs_error_deg": "Max abs error (deg)",
     "rms_error_deg": "RMS error (deg)",
     "max_abs_deflection_deg": "Max abs deflection (deg)",
+    "max_abs_deflection_command_deg": "Max abs commanded deflection (deg)",
     "time_at_limit_s": "Time at limit (s)",
+    "time_command_beyond_limit_s": "Time commanded beyond limit (s)",
 }
 
 _DEG_UNITS = {"deg", "degree", "degrees", "°"}
@@ -100,8 +111,12 @@ def end_time(ds) -> float:
     return t_last
 
 
-def deflection_limit_deg(ds) -> float:
-    """The run's actuator limit (deg, symmetric)."""
+def deflection_limit_deg(ds, surface: str | None = None) -> float:
+    """The run's actuator limit (deg, symmetric): of ``surface`` when the run carries
+    per-surface limits (``deflection_limits_deg``), else the run's single limit."""
+    per = ds.attrs.get("deflection_limits_deg")
+    if surface is not None and per is not None and surface in CHANNEL_SURFACE.values():
+        return float(np.atleast_1d(per)[list(CHANNEL_SURFACE.values()).index(surface)])
     return float(ds.attrs.get("deflection_limit_deg", DEFAULT_DEFLECTION_LIMIT_DEG))
 
 
@@ -142,9 +157,9 @@ def run_metrics(ds, t_start: float = 2.0, limit_tolerance_deg: float = 1e-6) -> 
     t = np.asarray(ds["time"].values, dtype=float)
     err = values_deg(ds["error"])
     defl = values_deg(ds["deflection"])
+    cmd = values_deg(ds["deflection_command"]) if "deflection_command" in ds else None
     channels = [str(c) for c in ds["error"]["channel"].values]
     surfaces = [str(s) for s in ds["deflection"]["surface"].values]
-    limit = deflection_limit_deg(ds)
     in_window = t >= t_start - 1e-9 * max(1.0, abs(t_start))
     weights = trapezoid_weights(t)
     status = status_name(ds)
@@ -153,10 +168,18 @@ def run_metrics(ds, t_start: float = 2.0, limit_tolerance_deg: float = 1e-6) -> 
         surface = CHANNEL_SURFACE.get(channel)
         if surface not in surfaces:
             raise ValueError(f"no deflection of surface {surface!r} paired with channel {channel!r}")
+        limit = deflection_limit_deg(ds, surface)
         d = defl[:, surfaces.index(surface)]
         max_err, rms_err = _window_stats(t[in_window], err[in_window, ci])
         finite = np.isfinite(d)
         at_limit = finite & (np.abs(np.where(finite, d, 0.0)) >= limit - limit_tolerance_deg)
+        max_cmd = beyond = math.nan
+        if cmd is not None:
+            c = cmd[:, surfaces.index(surface)]
+            c_ok = np.isfinite(c)
+            if c_ok.any():
+                max_cmd = float(np.max(np.abs(c[c_ok])))
+                beyond = float(np.sum(weights[c_ok & (np.abs(np.where(c_ok, c, 0.0)) > limit + limit_tolerance_deg)]))
         rows.append({
             "case": str(ds.attrs.get("scenario", "")),
             "controller": str(ds.attrs.get("controller", "")),
@@ -169,7 +192,9 @@ def run_metrics(ds, t_start: float = 2.0, limit_tolerance_deg: float = 1e-6) -> 
             "max_abs_error_deg": max_err,
             "rms_error_deg": rms_err,
             "max_abs_deflection_deg": float(np.max(np.abs(d[finite]))) if finite.any() else math.nan,
+            "max_abs_deflection_command_deg": max_cmd,
             "time_at_limit_s": float(np.sum(weights[at_limit])),
+            "time_command_beyond_limit_s": beyond,
         })
     return rows
 

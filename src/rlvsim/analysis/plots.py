@@ -347,3 +347,81 @@ def plot_run(ds) -> Figure:
     axes[2].set_xlabel("Time (s)")
     axes[3].set_xlabel("Time (s)")
     return fig
+
+
+# ----------------------------------------------------------------------------- mechanisms
+
+CHANNEL_STYLE = {"roll": "-", "pitch": "--", "yaw": ":"}
+SURFACE_STYLE = {"aileron": "-", "elevator": "--", "rudder": ":"}
+
+
+def figure_mechanisms(runs: dict, title: str, t_max: float | None = None) -> Figure:
+    """What CAFHC's compound parts do in one scenario, each controller overlaid.
+
+    Six panels: (a) attitude against the command, (b) tracking error, (c) commanded
+    (thin) and actual (thick) deflections with the limits, (d) the blend weight tau of
+    eq. (62), (e) the identification error ||eps_F|| of eq. (34), (f) the norms of the
+    adaptive parameters theta_f, theta_g (eq. 37) and of the boundary estimates m_f,
+    m_g (eq. 54), on a log scale. Colours are the controllers' (CAFHC blue, AFHC green);
+    line styles are the channels (roll solid, pitch dashed, yaw dotted) or surfaces.
+    ``t_max`` (s) shows only the start of the runs (a transient).
+    """
+    if t_max is not None:
+        runs = {k: _dataset(v).sel(time=slice(None, t_max)) for k, v in runs.items()}
+    ordered = _ordered(runs)
+    colors = controller_colors([n for n, _ in ordered])
+    fig = Figure(figsize=(11.0, 9.0), dpi=DPI, layout="constrained")
+    axes = fig.subplots(3, 2, sharex=True).ravel()
+    fig.suptitle(title, fontsize=11)
+    src = _command_source(ordered)
+    t_src = src["time"].values
+    for i, ch in enumerate(_channels(src)):
+        axes[0].plot(t_src, values_deg(src["command"])[:, i], color=COMMAND_COLOR, linewidth=2.0, alpha=0.6,
+                     linestyle=CHANNEL_STYLE.get(ch, "-"), label=f"{ch} command")
+    limits = set()
+    for name, ds in ordered:
+        t, keep = _upto_end(ds)
+        c = colors[name]
+        lab = name.upper() if is_completed(ds) else f"{name.upper()} (failed at {end_time(ds):.2f} s)"
+        for i, ch in enumerate(_channels(ds)):
+            ls = CHANNEL_STYLE.get(ch, "-")
+            axes[0].plot(t, values_deg(ds["attitude"])[keep, i], color=c, linestyle=ls, linewidth=1.0,
+                         label=f"{lab} {ch}")
+            axes[1].plot(t, values_deg(ds["error"])[keep, i], color=c, linestyle=ls, linewidth=1.0,
+                         label=f"{lab} {ch}")
+        for si, s in enumerate(_surfaces(ds)):
+            ls = SURFACE_STYLE.get(s, "-")
+            if "deflection_command" in ds:
+                axes[2].plot(t, values_deg(ds["deflection_command"])[keep, si], color=c, linestyle=ls,
+                             linewidth=0.7, alpha=0.7)
+            axes[2].plot(t, values_deg(ds["deflection"])[keep, si], color=c, linestyle=ls, linewidth=1.4,
+                         label=f"{lab} {s}")
+            limits.add(deflection_limit_deg(ds, s))
+        if "tau" in ds:
+            axes[3].plot(t, np.asarray(ds["tau"].values)[keep], color=c, linewidth=1.2, label=lab)
+        if "eps_F_norm" in ds:
+            axes[4].plot(t, np.asarray(ds["eps_F_norm"].values)[keep], color=c, linewidth=1.0,
+                         label=lab)
+        for key, ls in (("theta_f_norm", "-"), ("theta_g_norm", "--"), ("m_f_norm", "-."), ("m_g_norm", ":")):
+            if key in ds:
+                y = np.asarray(ds[key].values, dtype=float)[keep]
+                if np.any(y > 0):
+                    axes[5].plot(t, np.where(y > 0, y, np.nan), color=c, linestyle=ls, linewidth=1.0,
+                                 label=f"{lab} {key.replace('_norm', '')}")
+    for lim in sorted(limits):
+        axes[2].axhline(lim, **LIMIT_STYLE)
+        axes[2].axhline(-lim, **LIMIT_STYLE)
+    axes[5].set_yscale("log")
+    titles = ("(a) Attitude and command (deg)", "(b) Tracking error (deg)",
+              "(c) Deflection: commanded (thin), actual (thick), limits (deg)", "(d) Blend weight tau, eq. (62)",
+              "(e) Identification error ||eps_F||, eq. (34) (deg/s)", "(f) ||theta_f||, ||theta_g||, ||m_f||, ||m_g||")
+    for ax, ttl in zip(axes, titles):
+        ax.set_title(ttl, loc="left", fontsize=9)
+        ax.grid(True, linewidth=0.4, alpha=0.5)
+        ax.tick_params(labelsize=8)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="best", fontsize=6, ncol=2)
+    axes[3].set_ylim(-0.05, 1.05)
+    axes[4].set_xlabel("Time (s)")
+    axes[5].set_xlabel("Time (s)")
+    return fig

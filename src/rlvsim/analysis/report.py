@@ -20,6 +20,7 @@ table { border-collapse: collapse; font-size: 0.85em; margin: 1em 0; }
 th, td { border: 1px solid #bbb; padding: 0.25em 0.6em; text-align: right; }
 th { background: #eee; }
 td:nth-child(-n+5) { text-align: left; }
+table.claims td, table.comparison td:first-child, table.comparison td:last-child { text-align: left; }
 figure { margin: 1.5em 0; text-align: center; }
 figure img { max-width: 100%; height: auto; border: 1px solid #ddd; }
 figcaption { font-size: 0.9em; color: #444; }
@@ -101,12 +102,31 @@ def _figure_html(path: Path) -> str:
             f"<figcaption>{name}</figcaption></figure>")
 
 
-def write_report(out_dir, figures: list[Path], table, notes_md: str = "", title: str = "rlvsim results") -> Path:
+def rows_to_html(rows: list[dict], headers: dict[str, str], css_class: str = "claims") -> str:
+    """A list of row dicts as an HTML table; ``headers`` maps the keys shown to their titles.
+    Numbers are shown to 4 significant digits."""
+    from rlvsim.analysis.metrics import format_value
+
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in headers.values())
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(format_value(r.get(k, '')))}</td>" for k in headers)
+                   + "</tr>\n" for r in rows)
+    return f'<table class="{css_class}">\n<thead><tr>{head}</tr></thead>\n<tbody>\n{body}</tbody>\n</table>'
+
+
+CLAIM_HEADERS = {"claim": "The paper's claim", "paper": "Paper", "rlvsim": "rlvsim", "verdict": "Verdict"}
+
+
+def write_report(out_dir, figures: list[Path], table, notes_md: str = "", title: str = "rlvsim results",
+                 claims: list[dict] | None = None, sections: list[dict] | None = None) -> Path:
     """Write ``out_dir/report.html`` and return its path.
 
     ``figures``: files to show; PNGs are embedded (base64), other files are listed.
     ``table``: the :func:`rlvsim.analysis.metrics.metrics_table` DataFrame.
     ``notes_md``: free text (simple Markdown) placed before the figures.
+    ``claims``: rows of ``claim, paper, rlvsim, verdict`` shown first, as a results section opens.
+    ``sections``: further sections after the figures, each a dict with ``title`` and any of
+    ``notes_md``, ``rows`` with ``headers`` (a table of row dicts), ``table`` (a metrics
+    DataFrame) and ``figures``.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -123,11 +143,27 @@ def write_report(out_dir, figures: list[Path], table, notes_md: str = "", title:
         f"<style>{_STYLE}</style></head><body>",
         f"<h1>{html.escape(title)}</h1>",
     ]
+    if claims:
+        parts += ["<h2>Claim by claim</h2>", rows_to_html(claims, CLAIM_HEADERS)]
     if notes_md.strip():
         parts += ["<h2>Notes</h2>", notes_to_html(notes_md)]
     parts += ["<h2>Metrics</h2>", table_to_html(table)]
     if pngs:
         parts += ["<h2>Figures</h2>", *(_figure_html(f) for f in pngs)]
+    for sec in sections or ():
+        parts.append(f"<h2>{html.escape(sec['title'])}</h2>")
+        if sec.get("notes_md", "").strip():
+            parts.append(notes_to_html(sec["notes_md"]))
+        if sec.get("rows"):
+            parts.append(rows_to_html(sec["rows"], sec["headers"], css_class="comparison"))
+        if sec.get("table") is not None:
+            parts.append(table_to_html(sec["table"]))
+        for f in sec.get("figures", ()):
+            f = Path(f)
+            if not f.is_file():
+                raise FileNotFoundError(f"figure not found: {f}")
+            if f.suffix.lower() == ".png":
+                parts.append(_figure_html(f))
     if others:
         parts.append("<p>Also written: " + ", ".join(f"<code>{html.escape(f.name)}</code>" for f in others) + "</p>")
     parts.append("</body></html>")

@@ -142,7 +142,9 @@ class CampaignKernel:
         self.spec = closed_loop_spec(sc)
         self.base = base_inputs(sc, with_perturbation=_needs_perturbation(campaign))
         self.sensor, self.sparams = sensor_of(sc.spec.measurement, self.spec.dt_sample)
-        self.deflection_limit_deg = float(np.degrees(np.max(np.asarray(sc.vehicle.actuators.position_limit))))
+        # the plant's limits (a scenario's [plant.actuators] may differ from the vehicle file)
+        self.deflection_limit_deg = float(np.degrees(np.max(np.asarray(
+            self.base.plant.vehicle.actuators.position_limit))))
         self._fn = jax.jit(jax.vmap(self._one))
 
     def _one(self, values, run_index):

@@ -129,7 +129,8 @@ def simulate(scenario: Scenario | str, controller: str = "cafhc") -> SimulationR
              "earth_model": scenario.spec.earth.model, "status": status.name,
              "status_description": status.description, "integrator": "rk4", "step_s": scenario.spec.simulation.step,
              "sample_rate_hz": scenario.spec.controller.sample_rate,
-             "deflection_limit_deg": float(np.degrees(np.max(np.asarray(scenario.vehicle.actuators.position_limit)))),
+             "deflection_limit_deg": float(np.degrees(np.max(np.asarray(p.vehicle.actuators.position_limit)))),
+             "deflection_limits_deg": [float(v) for v in np.degrees(np.asarray(p.vehicle.actuators.position_limit))],
              "n_regularised_inverse": int(carry.c.n_regularised)}
     if t_fail is not None:
         attrs["t_fail_s"] = t_fail
