@@ -31,9 +31,14 @@ def test_case2_cafhc_tracks_within_paper_bound():
 @pytest.mark.parametrize("case", ["case1", "case2"])
 @pytest.mark.parametrize("controller", ["cafhc", "afhc"])
 def test_deflections_within_limits(case, controller):
+    """Judged on the commanded deflection, before the actuator's limiter clips it."""
+    from rlvsim.analysis.metrics import run_metrics
+
     ds = run(case, controller).dataset
-    assert float(np.abs(ds.deflection).max()) <= 20.0 + 1e-9
-    assert float(np.abs(ds.deflection).max()) > 0.1
+    assert float(np.abs(ds.deflection_command).max()) <= 20.0
+    assert float(np.abs(ds.deflection_command).max()) > 0.1
+    for row in run_metrics(ds):
+        assert row["time_command_beyond_limit_s"] == 0.0 and row["time_at_limit_s"] == 0.0
 
 
 @pytest.mark.parametrize("case", ["case1", "case2"])
@@ -53,17 +58,33 @@ def test_runs_are_deterministic():
         np.testing.assert_array_equal(a[v].values, b[v].values)
 
 
-def test_perturbation_and_disturbance_change_the_plant():
-    """With uncertainty and disturbance switched off the error is much smaller."""
+def _case2_without(**changes):
+    """Case 2's AFHC run over 25 s with one cause switched off (shares the compiled loop)."""
     from rlvsim.config import load_toml
     from rlvsim.scenario import resolve_scenario_path, scenario_from_dict
 
     d = load_toml(resolve_scenario_path("case2"))
-    d["perturbation"]["mode"] = "none"
-    d["disturbance"]["enabled"] = False
-    d["simulation"]["duration"] = {"value": 5.0, "unit": "s"}
-    clean = simulate(scenario_from_dict(d), "afhc").dataset
-    pert = run("case2", "afhc").dataset.sel(time=slice(None, 5.0))
-    e_clean = float(np.abs(clean.error.sel(time=slice(2.0, None))).max())
-    e_pert = float(np.abs(pert.error.sel(time=slice(2.0, None))).max())
-    assert e_clean < 0.5 * e_pert, (e_clean, e_pert)
+    for section, (key, value) in changes.items():
+        d[section][key] = value
+    return simulate(scenario_from_dict(d), "afhc").dataset
+
+
+def _late_max(ds):
+    return float(_late_error(ds).max())
+
+
+def test_disturbance_alone_drives_the_paper_case_error():
+    """One cause at a time: without d, case 2's error falls by far; the paper's f/g
+    uncertainty alone leaves almost nothing (it cancels into a 1.2 loop gain,
+    docs/paper-notes.md item 8)."""
+    full = _late_max(run("case2", "afhc").dataset)
+    no_d = _late_max(_case2_without(disturbance=("enabled", False)))
+    assert no_d < 0.05 * full, (no_d, full)
+
+
+def test_paper_f_g_uncertainty_acts_as_a_loop_gain():
+    """With the paper's f/g on, the plant sees 1.2 v + d: the d-driven error shrinks by
+    about 1/1.2. Switching f/g off (d on) raises the error by about 20 %, nothing more."""
+    full = _late_max(run("case2", "afhc").dataset)
+    no_fg = _late_max(_case2_without(perturbation=("mode", "none")))
+    assert 1.1 < no_fg / full < 1.3, (no_fg, full)
