@@ -6,7 +6,7 @@
 ...             "el": 0.0, "ail": 0.0, "rdr": 0.0})      # varID -> value, file units
 """
 
-from rlvsim.vehicle.daveml.check import ShotCheck, SignalCheck, check_shot  # noqa: F401
+from rlvsim.vehicle.daveml.check import ShotCheck, SignalCheck, check_shot, evaluator  # noqa: F401
 from rlvsim.vehicle.daveml.interp import Axis, lookup  # noqa: F401
 from rlvsim.vehicle.daveml.model import (  # noqa: F401
     SHIPPED,

@@ -75,7 +75,8 @@ def _var_of(model: DavemlModel, sig: Signal, shot: StaticShot) -> str:
 _JITTED: dict[int, object] = {}
 
 
-def _evaluator(model: DavemlModel):
+def evaluator(model: DavemlModel):
+    """``jax.jit`` of ``model.evaluate(inputs, variables="all")``, one per model."""
     key = id(model)
     if key not in _JITTED or _JITTED[key][0] is not model:
         _JITTED[key] = (model, jax.jit(lambda inputs: model.evaluate(inputs, variables="all")))
@@ -103,7 +104,7 @@ def check_shot(model: DavemlModel, shot: StaticShot | str) -> ShotCheck:
     if missing:
         raise InputError(f"{model.file}:{shot.line}: staticShot {shot.name!r} gives no value for inputs "
                          f"{', '.join(missing)} (no initialValue)")
-    values = _evaluator(model)(full)
+    values = evaluator(model)(full)
 
     def compare(sig: Signal, tol):
         var_id = _var_of(model, sig, shot)
