@@ -372,6 +372,7 @@ def test_function_forms_and_table_ref():
             + '<variableDef name="f" varID="f" units="nd"><isOutput/></variableDef>\n'
             + '<variableDef name="g" varID="g" units="nd"><isOutput/></variableDef>\n'
             + '<variableDef name="h" varID="h" units="nd"><isOutput/></variableDef>\n'
+            + '<variableDef name="g2" varID="g2" units="nd"><isOutput/></variableDef>\n'
             + '<breakpointDef bpID="X" units="nd"><bpVals>0, 1, 2,</bpVals></breakpointDef>\n'
             + '<breakpointDef bpID="Y" units="nd"><bpVals>0., 10.</bpVals></breakpointDef>\n'
             + '<griddedTableDef gtID="T"><breakpointRefs><bpRef bpID="X"/><bpRef bpID="Y"/></breakpointRefs>'
@@ -379,8 +380,10 @@ def test_function_forms_and_table_ref():
             + '<function name="F"><independentVarRef varID="x" extrapolate="both"/>'
             + '<independentVarRef varID="y" min="0" max="10"/><dependentVarRef varID="f"/>'
             + '<functionDefn><griddedTableRef gtID="T"/></functionDefn></function>\n'
+            + '<function name="G2"><independentVarRef varID="y"/><dependentVarRef varID="g2"/>'
+            + '<functionDefn><griddedTableRef gtID="G_inline"/></functionDefn></function>\n'
             + '<function name="G"><independentVarRef varID="x"/><dependentVarRef varID="g"/>'
-            + '<functionDefn><griddedTableDef><breakpointRefs><bpRef bpID="X"/></breakpointRefs>'
+            + '<functionDefn><griddedTableDef gtID="G_inline"><breakpointRefs><bpRef bpID="X"/></breakpointRefs>'
             + "<dataTable>5 6 8</dataTable></griddedTableDef></functionDefn></function>\n"
             + '<function name="H"><independentVarPts varID="x" extrapolate="max">0, 2</independentVarPts>'
             + '<dependentVarPts varID="h">1, 3</dependentVarPts></function>\n')
@@ -389,6 +392,7 @@ def test_function_forms_and_table_ref():
     np.testing.assert_allclose(out["f"], [-1 + 5, 0.5 + 10, 3.0 + 0])
     np.testing.assert_allclose(out["g"], [5.0, 5.5, 8.0])
     np.testing.assert_allclose(out["h"], [1.0, 1.5, 4.0])
+    np.testing.assert_allclose(out["g2"], [8.0, 8.0, 5.0])  # an inline table used by gtID elsewhere
 
 
 BAD = [
@@ -503,3 +507,15 @@ def test_public_doctype_is_not_fetched():
     assert model("F16_prop").header.version == "Initial version"
     with pytest.raises(InputError, match="is not shipped; allowed: F16_aero"):
         shipped_daveml("F18_aero")
+
+
+def test_variable_sources_and_model_as_callable():
+    body = ('<variableDef name="u" varID="u" units="ft"/>\n'  # nothing set: an input (DAVE-ML)
+            + inp("w", ' initialValue="2.5"')
+            + '<variableDef name="k" varID="k" units="nd" initialValue="4" maxValue="3"/>\n'
+            + calc("v", "<apply><times/><ci>u</ci><ci>w</ci><ci>k</ci></apply>", ' initialValue="99"'))
+    m = loads_daveml(dml(body), "src.dml")
+    assert [m.variables[k].source for k in ("u", "w", "k", "v")] == ["input", "input", "constant", "calculation"]
+    assert m.inputs == ("u", "w") and m.defaults == {"w": 2.5} and m.outputs == ("v",)
+    assert float(jax.jit(m)({"u": 2.0})["v"]) == 2.0 * 2.5 * 3.0  # k clamped by maxValue
+    assert m.units("u") == "ft"

@@ -11,8 +11,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import jax
-
 from rlvsim.config import InputError
 from rlvsim.vehicle.daveml.model import DavemlModel, Signal, StaticShot
 
@@ -72,15 +70,9 @@ def _var_of(model: DavemlModel, sig: Signal, shot: StaticShot) -> str:
     return var_id
 
 
-_JITTED: dict[int, object] = {}
-
-
 def evaluator(model: DavemlModel):
     """``jax.jit`` of ``model.evaluate(inputs, variables="all")``, one per model."""
-    key = id(model)
-    if key not in _JITTED or _JITTED[key][0] is not model:
-        _JITTED[key] = (model, jax.jit(lambda inputs: model.evaluate(inputs, variables="all")))
-    return _JITTED[key][1]
+    return model.jit_all
 
 
 def check_shot(model: DavemlModel, shot: StaticShot | str) -> ShotCheck:

@@ -9,11 +9,15 @@ variable); ``model(inputs)`` evaluates it. docs/daveml.md lists what is supporte
 
 from __future__ import annotations
 
+import functools
 import math
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib import resources
+from types import MappingProxyType
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -307,7 +311,7 @@ def _independent(ctx: Context, el, a: dict) -> IndependentVar:
     return IndependentVar(a["varID"].strip(), lower, upper, extrap, interp, el.sourceline)
 
 
-def _parse_function(ctx: Context, el, tables_by_id: dict, breakpoints: dict, inline_tables: list) -> Function:
+def _parse_function(ctx: Context, el, tables_by_id: dict, breakpoints: dict, inline_tables: dict) -> Function:
     a = _attrs(ctx, el, {"name"})
     fname = a.get("name", "")
     indep, dep, table = [], None, None
@@ -350,9 +354,7 @@ def _parse_function(ctx: Context, el, tables_by_id: dict, breakpoints: dict, inl
                                             f"{', '.join(tables_by_id) or 'none'}")
                 table = tables_by_id[gt_id]
             else:
-                raw = _parse_gridded_table(ctx, dchild)
-                table = _link_table(ctx, raw, breakpoints)
-                inline_tables.append(table)
+                table = inline_tables[dchild]
     if dep is None:
         raise ctx.error(el, "<function> needs a <dependentVarRef> (or <dependentVarPts>)")
     if not indep:
@@ -468,6 +470,7 @@ def _parse_header(ctx: Context, el) -> Header:
 _TOP = {"fileHeader", "variableDef", "breakpointDef", "griddedTableDef", "function", "checkData"}
 
 
+@dataclass(frozen=True, eq=False, repr=False)
 class DavemlModel:
     """A parsed, linked DAVE-ML model. Keys are varIDs throughout.
 
@@ -475,25 +478,40 @@ class DavemlModel:
     * ``inputs`` / ``outputs``: varIDs; ``defaults``: input varID -> ``initialValue``;
     * ``order``: evaluation order (dependencies first);
     * ``model(inputs)`` / ``model.evaluate(inputs, ...)``: pure JAX, jit/vmap/grad-able.
+
+    The mappings are read-only views; the model never changes after ``load_daveml``.
     """
 
-    def __init__(self, file: str, header: Header, variables: dict, breakpoints: dict, tables: dict,
-                 functions: tuple, check_data: tuple, order: tuple):
-        self.file = file
-        self.header = header
-        self.variables: dict[str, Variable] = variables
-        self.breakpoints: dict[str, Breakpoints] = breakpoints
-        self.tables: dict[str, GriddedTable] = tables
-        self.functions: tuple[Function, ...] = functions
-        self.check_data: tuple[StaticShot, ...] = check_data
-        self.order: tuple[str, ...] = order
-        self.inputs = tuple(k for k, v in variables.items() if v.source == "input")
-        self.outputs = tuple(k for k, v in variables.items() if v.is_output)
-        self.defaults = {k: variables[k].initial_value for k in self.inputs
-                         if variables[k].initial_value is not None}
-        self._function_of = {f.dependent: f for f in functions}
-        self._axes = {f.dependent: f.axes(breakpoints) for f in functions}
-        self._data = {f.dependent: f.table.array() for f in functions}
+    file: str
+    header: Header
+    variables: Mapping[str, Variable]
+    breakpoints: Mapping[str, Breakpoints]
+    tables: Mapping[str, GriddedTable]
+    functions: tuple[Function, ...]
+    check_data: tuple[StaticShot, ...]
+    order: tuple[str, ...]
+    inputs: tuple[str, ...] = field(init=False)
+    outputs: tuple[str, ...] = field(init=False)
+    defaults: Mapping[str, float] = field(init=False)
+
+    def __post_init__(self):
+        def put(key, value):
+            object.__setattr__(self, key, value)
+
+        for key in ("variables", "breakpoints", "tables"):
+            put(key, MappingProxyType(dict(getattr(self, key))))
+        put("inputs", tuple(k for k, v in self.variables.items() if v.source == "input"))
+        put("outputs", tuple(k for k, v in self.variables.items() if v.is_output))
+        put("defaults", MappingProxyType({k: self.variables[k].initial_value for k in self.inputs
+                                          if self.variables[k].initial_value is not None}))
+        put("_function_of", {f.dependent: f for f in self.functions})
+        put("_axes", {f.dependent: f.axes(self.breakpoints) for f in self.functions})
+        put("_data", {f.dependent: f.table.array() for f in self.functions})
+
+    @functools.cached_property
+    def jit_all(self):
+        """``jax.jit`` of ``evaluate(inputs, variables="all")``, made once per model."""
+        return jax.jit(lambda inputs: self.evaluate(inputs, variables="all"))
 
     def __repr__(self) -> str:
         return (f"DavemlModel({self.file!r}, {len(self.variables)} variables, inputs={list(self.inputs)}, "
@@ -643,11 +661,21 @@ def _load(data: bytes, file: str) -> DavemlModel:
         if raw["gt_id"] in tables:
             raise ctx.error(raw["el"], f"gtID {raw['gt_id']!r} is defined twice")
         tables[raw["gt_id"]] = _link_table(ctx, raw, breakpoints)
-    inline: list[GriddedTable] = []
+    # tables defined inside a functionDefn may be referenced (by gtID) from other functions
+    inline: dict = {}
+    for el in function_els:
+        for defn in el:
+            if local_name(defn) != "functionDefn":
+                continue
+            for tdef in defn:
+                if local_name(tdef) == "griddedTableDef":
+                    table = _link_table(ctx, _parse_gridded_table(ctx, tdef), breakpoints)
+                    inline[tdef] = table
+                    if table.gt_id:
+                        if table.gt_id in tables:
+                            raise ctx.error(tdef, f"gtID {table.gt_id!r} is defined twice")
+                        tables[table.gt_id] = table
     functions = tuple(_parse_function(ctx, el, tables, breakpoints, inline) for el in function_els)
-    for t in inline:
-        if t.gt_id:
-            tables.setdefault(t.gt_id, t)
 
     # sources and dependencies
     function_of: dict[str, tuple[Function, object]] = {}
