@@ -245,7 +245,7 @@ def test_interpolation_matches_scipy(dims):
     np.testing.assert_allclose(np.asarray(got[5]), data.ravel(), rtol=0, atol=1e-14)  # the nodes
 
 
-def test_interpolation_limits_floor_ceiling_single():
+def test_interpolation_limits_discrete_single():
     bp = (0.0, 1.0, 3.0)
     data = np.array([10.0, 20.0, 40.0])
     x = jnp.array([-1.0, 0.0, 0.5, 1.0, 2.0, 3.0, 5.0])
@@ -260,10 +260,11 @@ def test_interpolation_limits_floor_ceiling_single():
     # min/max limit the input before the look-up, also when extrapolation is on
     limited = lookup(data, (Axis(bp, lower=0.5, upper=4.0, extrapolate="both"),), [x])
     np.testing.assert_allclose(limited, [15, 15, 15, 20, 30, 40, 50])
-    floor = lookup(data, (Axis(bp, interpolate="floor"),), [x])
-    np.testing.assert_allclose(floor, [10, 10, 10, 20, 20, 40, 40])
-    ceil = lookup(data, (Axis(bp, interpolate="ceiling"),), [x])
-    np.testing.assert_allclose(ceil, [10, 10, 20, 20, 40, 40, 40])
+    # discrete: nearest breakpoint, the mid-point (0.5, 2.0) rounded up, no extrapolation
+    discrete = lookup(data, (Axis(bp, interpolate="discrete", extrapolate="both"),), [x])
+    np.testing.assert_allclose(discrete, [10, 10, 20, 20, 40, 40, 40])
+    near = lookup(data, (Axis(bp, interpolate="discrete"),), [jnp.array([0.49, 1.99, 2.01])])
+    np.testing.assert_allclose(near, [10, 20, 40])
     single = lookup(np.array([[1.0, 2.0]]), (Axis((5.0,)), Axis((0.0, 1.0))), [x, 0.25])
     np.testing.assert_allclose(single, np.full(7, 1.25))
 
@@ -434,6 +435,12 @@ BAD = [
      + '<functionDefn><griddedTableDef><breakpointRefs><bpRef bpID="X"/></breakpointRefs>'
      + "<dataTable>1, 2</dataTable></griddedTableDef></functionDefn></function>",
      "<independentVarRef", "independentVarRef", 'interpolate="cubic" is not supported; allowed: linear'),
+    ("floor interpolation", inp("x") + '<variableDef name="f" varID="f" units="nd"/>\n'
+     + '<breakpointDef bpID="X"><bpVals>0, 1</bpVals></breakpointDef>\n'
+     + '<function name="F"><independentVarRef varID="x" interpolate="floor"/><dependentVarRef varID="f"/>'
+     + '<functionDefn><griddedTableDef><breakpointRefs><bpRef bpID="X"/></breakpointRefs>'
+     + "<dataTable>1, 2</dataTable></griddedTableDef></functionDefn></function>",
+     "<independentVarRef", "independentVarRef", "refuses rather than guess; allowed: linear, discrete"),
     ("bad extrapolate", inp("x") + '<variableDef name="f" varID="f" units="nd"/>\n'
      + '<breakpointDef bpID="X"><bpVals>0, 1</bpVals></breakpointDef>\n'
      + '<function name="F"><independentVarRef varID="x" extrapolate="above"/><dependentVarRef varID="f"/>'

@@ -11,9 +11,9 @@ Per dimension (``Axis``):
   DAVE-ML's ``independentVarRef``; either may be absent);
 * ``extrapolate`` says at which ends the end segment is extended linearly beyond the
   breakpoints: ``"neither"`` (hold the end value), ``"min"``, ``"max"`` or ``"both"``;
-* ``interpolate`` is ``"linear"`` (DAVE-ML's default), ``"floor"`` (the value at the
-  breakpoint at or below the input) or ``"ceiling"`` (at or above); floor and ceiling
-  never extrapolate.
+* ``interpolate`` is ``"linear"`` (DAVE-ML's default) or ``"discrete"`` (DAVE-ML 2.0:
+  nearest neighbour, an exact mid-point rounded in the positive direction), which never
+  extrapolates. DAVE-ML's ``floor`` and ``ceiling`` are not offered (see docs/daveml.md).
 
 A dimension with a single breakpoint is constant along it.
 """
@@ -27,7 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 EXTRAPOLATE = ("neither", "min", "max", "both")
-INTERPOLATE = ("linear", "floor", "ceiling")
+INTERPOLATE = ("linear", "discrete")
 
 
 @dataclass(frozen=True)
@@ -55,10 +55,10 @@ def _segment(x, bp: np.ndarray, axis: Axis):
         lo = -jnp.inf if axis.extrapolate in ("min", "both") else 0.0
         hi = jnp.inf if axis.extrapolate in ("max", "both") else 1.0
         w = jnp.clip(w, lo, hi)
-    elif axis.interpolate == "floor":
-        w = jnp.where(w >= 1.0, 1.0, 0.0)
-    else:  # ceiling
-        w = jnp.where(w > 0.0, 1.0, 0.0)
+    elif axis.interpolate == "discrete":
+        w = jnp.where(w >= 0.5, 1.0, 0.0)
+    else:
+        raise ValueError(f"interpolate={axis.interpolate!r}; allowed: {', '.join(INTERPOLATE)}")
     return i, w
 
 

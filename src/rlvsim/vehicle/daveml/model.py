@@ -303,6 +303,11 @@ def _independent(ctx: Context, el, a: dict) -> IndependentVar:
     if extrap not in EXTRAPOLATE:
         raise ctx.error(el, f'extrapolate="{extrap}" is not supported; allowed: {", ".join(EXTRAPOLATE)}')
     interp = a.get("interpolate", "linear")
+    if interp in ("floor", "ceiling"):
+        raise ctx.error(el, f'interpolate="{interp}" is not supported: DAVE-ML 2.0 describes floor and '
+                            "ceiling in words that contradict their names (its floor takes the next higher "
+                            "breakpoint's value), so the reader refuses rather than guess; allowed: "
+                            f'{", ".join(INTERPOLATE)}')
     if interp not in INTERPOLATE:
         raise ctx.error(el, f'interpolate="{interp}" is not supported; allowed: {", ".join(INTERPOLATE)}')
     lower, upper = _float_attr(ctx, el, a, "min"), _float_attr(ctx, el, a, "max")
