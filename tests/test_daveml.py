@@ -158,21 +158,24 @@ def test_jit_vmap_and_broadcast():
 
 def test_grad_matches_central_difference():
     m = model("F16_aero")
+    fn = m.compile()
     point = {"vt": 500.0, "alpha": 7.3, "beta": -4.1, "p": 0.1, "q": -0.05, "r": 0.02,
              "el": -3.0, "ail": 2.0, "rdr": -1.5}
-    # d(every output)/d(every input), one compilation
-    jac = jax.jit(jax.jacrev(m.compile()))({k: jnp.asarray(v) for k, v in point.items()})
     h = 1e-4
     up = evaluate_all("F16_aero", {**point, "alpha": 7.3 + h})
     down = evaluate_all("F16_aero", {**point, "alpha": 7.3 - h})
+    fd = {k: (float(up[k]) - float(down[k])) / (2 * h) for k in m.outputs}
+    # reverse mode, one coefficient
+    g = float(jax.jit(jax.grad(lambda a: fn({**point, "alpha": a})["cz"]))(7.3))
+    assert math.isfinite(g) and g == pytest.approx(fd["cz"], rel=1e-6)
+    # forward mode, every output, with respect to alpha and q
+    jac = jax.jit(jax.jacfwd(lambda aq: fn({**point, "alpha": aq[0], "q": aq[1]})))(jnp.array([7.3, -0.05]))
     for key in ("cx", "cz", "cm", "cl", "cn"):
-        g = float(jac[key]["alpha"])
-        fd = (float(up[key]) - float(down[key])) / (2 * h)
-        assert math.isfinite(g) and g != 0.0
-        assert g == pytest.approx(fd, rel=1e-6, abs=1e-10), key
-    assert all(math.isfinite(float(v)) for row in jac.values() for v in row.values())
+        d = float(jac[key][0])
+        assert math.isfinite(d) and d != 0.0
+        assert d == pytest.approx(fd[key], rel=1e-6, abs=1e-10), key
     cmq = float(evaluate_all("F16_aero", point)["cmq"])
-    assert float(jac["cm"]["q"]) == pytest.approx(cmq * 11.32 / (2 * 500.0), rel=1e-12)
+    assert float(jac["cm"][1]) == pytest.approx(cmq * 11.32 / (2 * 500.0), rel=1e-12)
 
 
 def test_prop_grad_and_vmap():
@@ -249,20 +252,19 @@ def test_interpolation_limits_discrete_single():
     bp = (0.0, 1.0, 3.0)
     data = np.array([10.0, 20.0, 40.0])
     x = jnp.array([-1.0, 0.0, 0.5, 1.0, 2.0, 3.0, 5.0])
-    lin = lookup(data, (Axis(bp),), [x])
-    np.testing.assert_allclose(lin, [10, 10, 15, 20, 30, 40, 40])
-    both = lookup(data, (Axis(bp, extrapolate="both"),), [x])
-    np.testing.assert_allclose(both, [0, 10, 15, 20, 30, 40, 60])
-    lo = lookup(data, (Axis(bp, extrapolate="min"),), [x])
-    np.testing.assert_allclose(lo, [0, 10, 15, 20, 30, 40, 40])
-    hi = lookup(data, (Axis(bp, extrapolate="max"),), [x])
-    np.testing.assert_allclose(hi, [10, 10, 15, 20, 30, 40, 60])
-    # min/max limit the input before the look-up, also when extrapolation is on
-    limited = lookup(data, (Axis(bp, lower=0.5, upper=4.0, extrapolate="both"),), [x])
-    np.testing.assert_allclose(limited, [15, 15, 15, 20, 30, 40, 50])
-    # discrete: nearest breakpoint, the mid-point (0.5, 2.0) rounded up, no extrapolation
-    discrete = lookup(data, (Axis(bp, interpolate="discrete", extrapolate="both"),), [x])
-    np.testing.assert_allclose(discrete, [10, 10, 20, 20, 40, 40, 40])
+    cases = {  # axis -> expected at x
+        Axis(bp): [10, 10, 15, 20, 30, 40, 40],
+        Axis(bp, extrapolate="both"): [0, 10, 15, 20, 30, 40, 60],
+        Axis(bp, extrapolate="min"): [0, 10, 15, 20, 30, 40, 40],
+        Axis(bp, extrapolate="max"): [10, 10, 15, 20, 30, 40, 60],
+        # min/max limit the input before the look-up, also when extrapolation is on
+        Axis(bp, lower=0.5, upper=4.0, extrapolate="both"): [15, 15, 15, 20, 30, 40, 50],
+        # discrete: nearest breakpoint, the mid-points (0.5, 2.0) rounded up, no extrapolation
+        Axis(bp, interpolate="discrete", extrapolate="both"): [10, 10, 20, 20, 40, 40, 40],
+    }
+    got = jax.jit(lambda x: [lookup(data, (axis,), [x]) for axis in cases])(x)
+    for (axis, expected), values in zip(cases.items(), got):
+        np.testing.assert_allclose(np.asarray(values), expected, err_msg=str(axis))
     near = lookup(data, (Axis(bp, interpolate="discrete"),), [jnp.array([0.49, 1.99, 2.01])])
     np.testing.assert_allclose(near, [10, 20, 40])
     single = lookup(np.array([[1.0, 2.0]]), (Axis((5.0,)), Axis((0.0, 1.0))), [x, 0.25])

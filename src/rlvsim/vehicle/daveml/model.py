@@ -148,8 +148,6 @@ class Header:
 _SPLIT = re.compile(r"[\s,]+")
 _NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
 
-# Documentation-only subtrees: kept out of the evaluation by design (they carry no model).
-_METADATA = {"description", "provenance", "provenanceRef"}
 
 
 def _attrs(ctx: Context, el, allowed: set[str], required: tuple[str, ...] = ()) -> dict[str, str]:
@@ -555,7 +553,8 @@ class DavemlModel:
 
     def evaluate(self, inputs: dict, *, variables=None) -> dict:
         """Values (arrays, the inputs' broadcast shape) of ``variables`` (varIDs; default the
-        outputs; ``"all"`` every variable) given ``inputs`` (varID -> array-like)."""
+        outputs; ``"all"`` every variable, file order) given ``inputs`` (varID -> array-like)."""
+        wanted = self._wanted(variables)
         env = self._resolve_inputs(inputs)
         shape = jnp.broadcast_shapes(*(jnp.shape(x) for x in env.values())) if env else ()
         for var_id in self.order:
@@ -572,10 +571,20 @@ class DavemlModel:
             if v.min_value is not None or v.max_value is not None:
                 value = jnp.clip(value, v.min_value, v.max_value)
             env[var_id] = value
-        wanted = self.outputs if variables is None else (self.order if variables == "all" else tuple(variables))
+        return {k: jnp.broadcast_to(env[k], shape) for k in wanted}
+
+    def _wanted(self, variables) -> tuple[str, ...]:
+        if variables is None:
+            return self.outputs
+        if isinstance(variables, str):
+            if variables != "all":
+                raise InputError(f"variables: {variables!r} is not supported; allowed: None (the outputs), "
+                                 "'all', or a list of varIDs")
+            return tuple(self.variables)
+        wanted = tuple(variables)
         for k in wanted:
             self._variable(k)
-        return {k: jnp.broadcast_to(env[k], shape) for k in wanted}
+        return wanted
 
     def __call__(self, inputs: dict) -> dict:
         return self.evaluate(inputs)
@@ -585,7 +594,7 @@ class DavemlModel:
         ``keys="name"``, by the variables' ``name`` attributes (which must then be unique)."""
         if keys not in ("varID", "name"):
             raise InputError(f"keys: {keys!r} is not supported; allowed: 'varID', 'name'")
-        wanted = self.outputs if variables is None else (self.order if variables == "all" else tuple(variables))
+        wanted = self._wanted(variables)
         if keys == "varID":
             return lambda inputs: self.evaluate(inputs, variables=wanted)
         by_name = {}
