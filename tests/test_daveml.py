@@ -528,3 +528,28 @@ def test_variable_sources_and_model_as_callable():
     assert m.inputs == ("u", "w") and m.defaults == {"w": 2.5} and m.outputs == ("v",)
     assert float(jax.jit(m)({"u": 2.0})["v"]) == 2.0 * 2.5 * 3.0  # k clamped by maxValue
     assert m.units("u") == "ft"
+
+
+def test_check_data_refusals():
+    def shot(in_units="ft", name="u", out="v"):
+        return ('<checkData><staticShot name="s"><checkInputs><signal><signalName>' + name + "</signalName>"
+                f"<signalUnits>{in_units}</signalUnits><signalValue>2</signalValue></signal></checkInputs>"
+                f"<checkOutputs><signal><signalName>{out}</signalName><signalUnits>nd</signalUnits>"
+                "<signalValue>4</signalValue><tol>1e-9</tol></signal></checkOutputs></staticShot></checkData>")
+
+    body = '<variableDef name="u" varID="u" units="ft"><isInput/></variableDef>\n' + calc(
+        "v", "<apply><times/><cn>2</cn><ci>u</ci></apply>")
+    ok = loads_daveml(dml(body + shot()), "c.dml")
+    assert check_shot(ok, "s").ok and check_shot(ok, "s").worst_ratio() == 0.0
+    wrong = loads_daveml(dml(body + shot().replace("<signalValue>4<", "<signalValue>4.1<")), "c.dml")
+    assert not check_shot(wrong, "s").ok
+    with pytest.raises(InputError, match=r"signal 'u' in 'm', but the variable's units are 'ft'"):
+        check_shot(loads_daveml(dml(body + shot(in_units="m")), "c.dml"), "s")
+    with pytest.raises(InputError, match="signal 'w' is not a variable name"):
+        check_shot(loads_daveml(dml(body + shot(name="w")), "c.dml"), "s")
+    with pytest.raises(InputError, match="'v' is not an input"):
+        check_shot(loads_daveml(dml(body + shot(name="v", in_units="nd")), "c.dml"), "s")
+    with pytest.raises(InputError, match="no staticShot named 'z'; allowed: s"):
+        check_shot(ok, "z")
+    with pytest.raises(InputError, match="a check output needs a <tol>"):
+        loads_daveml(dml(body + shot().replace("<tol>1e-9</tol>", "")), "c.dml")
