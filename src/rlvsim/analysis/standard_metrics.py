@@ -178,7 +178,8 @@ def control_effort(t, u, t_start=None, t_end=None) -> float:
     if w is None:
         return math.nan
     _, u, wt, _, _ = w
-    return float(np.sum(wt * u[:-1] ** 2))
+    uk = np.where(wt > 0, u[:-1], 0.0)  # samples outside the window may be NaN
+    return float(np.sum(wt * uk * uk))
 
 
 def total_variation(t, u, t_start=None, t_end=None) -> float:
