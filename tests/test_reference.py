@@ -140,15 +140,14 @@ def test_prefilter_ramp_response_matches_lsim(zeta):
 def test_prefilter_is_finite_far_out_and_gradients_at_critical_damping():
     r, s, h, dh = prefilter_responses(1e5, 1.0, 50.0)  # e^{-sigma tau} cosh(...) would overflow
     assert float(s) == 1.0 and float(h) == 0.0 and float(dh) == 0.0 and np.isfinite(float(r))
+    pf = jax.jit(lambda z, w: jnp.stack(prefilter_responses(1.7, w, z)))
+    d_zeta = jax.jit(jax.jacfwd(lambda z, w: jnp.stack(prefilter_responses(1.7, w, z)), argnums=0))
+    d_wn = jax.jit(jax.jacfwd(lambda z, w: jnp.stack(prefilter_responses(1.7, w, z)), argnums=1))
     for zeta in (1.0, 1.0 + 1e-8, 0.7, 1.5):
-        for k in range(4):
-            f = lambda z, k=k: prefilter_responses(1.7, 2.0, z)[k]  # noqa: E731
-            g = float(jax.grad(f)(zeta))
-            fd = (float(f(zeta + 1e-6)) - float(f(zeta - 1e-6))) / 2e-6
-            assert np.isfinite(g) and abs(g - fd) < 1e-7 * max(1.0, abs(fd)), (zeta, k, g, fd)
-        gw = float(jax.grad(lambda w: prefilter_responses(1.7, w, zeta)[1])(2.0))
-        fdw = (float(prefilter_responses(1.7, 2.0 + 1e-6, zeta)[1]) - float(prefilter_responses(1.7, 2.0 - 1e-6, zeta)[1])) / 2e-6
-        assert abs(gw - fdw) < 1e-7
+        g, fd = np.asarray(d_zeta(zeta, 2.0)), np.asarray((pf(zeta + 1e-6, 2.0) - pf(zeta - 1e-6, 2.0)) / 2e-6)
+        assert np.all(np.isfinite(g)) and np.all(np.abs(g - fd) < 1e-7 * np.maximum(1.0, np.abs(fd))), (zeta, g, fd)
+        gw, fdw = np.asarray(d_wn(zeta, 2.0)), np.asarray((pf(zeta, 2.0 + 1e-6) - pf(zeta, 2.0 - 1e-6)) / 2e-6)
+        assert np.all(np.abs(gw - fdw) < 1e-7 * np.maximum(1.0, np.abs(fdw))), (zeta, gw, fdw)
 
 
 def test_doublet_returns_to_zero_and_is_three_steps():
@@ -217,6 +216,17 @@ def test_sums_add():
                 for tt in terms)
     np.testing.assert_allclose(total, parts, rtol=0, atol=1e-15)
     assert np.max(np.abs(parts)) > 1 * DEG
+
+
+def test_gradient_with_respect_to_every_profile_parameter_is_finite():
+    p = PROFILES["mix"]
+    grad = jax.jit(jax.vmap(jax.grad(lambda q, t: jnp.sum(jnp.stack(evaluate(q, t)))), (None, 0)))
+    g = grad(p, jnp.array([0.0, 0.5, 1.0, 2.7, 9.0]))  # 0.5 and 1.0 are step times
+    assert all(bool(jnp.all(jnp.isfinite(leaf))) for leaf in jax.tree.leaves(g))
+    # d y / d amplitude of a step is the unit-step response
+    q = build_profile([Channel(0.0, (Step(1.0, 0.1, 3.0, 1.0),))])
+    g = jax.grad(lambda q: evaluate(q, 2.0)[0][0])(q)
+    assert float(g.step_amplitude[0, 0]) == pytest.approx(float(prefilter_responses(1.0, 3.0, 1.0)[1]), rel=1e-14)
 
 
 def test_vmap_over_different_profiles_equals_loop():
@@ -374,5 +384,9 @@ def test_python_api_refuses_bad_terms():
         build_profile([Channel(0.0, (Ramp(2.0, 1.0, end=1.0),))])
     with pytest.raises(ValueError, match="both natural_frequency and damping"):
         build_profile([Channel(0.0, (Ramp(2.0, 1.0, natural_frequency=3.0),))])
+    with pytest.raises(ValueError, match="must be > 0"):
+        build_profile([Channel(0.0, (Step(1.0, 1.0, 1.0, 0.0),))])
+    with pytest.raises(ValueError, match="finite"):
+        build_profile([Channel(0.0, (Sine(math.inf, 1.0),))])
     with pytest.raises(ValueError, match="smaller than"):
         build_profile([Channel(0.0, (Step(1.0, 1.0, 1.0, 1.0), Step(2.0, 1.0, 1.0, 1.0)))], sizes=(0, 1, 0))

@@ -313,6 +313,11 @@ def _expand(ch: Channel):
                     ramps.extend(_ramp_rows(float(t_i), float(dm), None, term.natural_frequency, term.damping))
         else:
             raise TypeError(f"not a reference term: {term!r}")
+    rows = [r for group in (sines, steps, ramps) for r in group]
+    if not (math.isfinite(offset) and all(math.isfinite(v) for r in rows for v in r)):
+        raise ValueError("reference terms must be finite")
+    if any(not (r[2] > 0 and r[3] > 0) for r in steps + ramps):
+        raise ValueError("prefilter natural_frequency and damping must be > 0")
     return offset, sines, steps, ramps
 
 
