@@ -272,11 +272,10 @@ class Channel:
 
 
 def _ramp_rows(start, slope, end, wn, zeta):
-    filtered = wn is not None
-    row = lambda t0, m: (t0, m, wn if filtered else 1.0, zeta if filtered else 1.0, 1.0 if filtered else 0.0)  # noqa: E731
-    rows = [row(start, slope)]
+    filter_cols = (wn, zeta, 1.0) if wn is not None else (1.0, 1.0, 0.0)
+    rows = [(start, slope) + filter_cols]
     if end is not None:
-        rows.append(row(end, -slope))
+        rows.append((end, -slope) + filter_cols)
     return rows
 
 
