@@ -70,7 +70,19 @@ def test_reproduce_writes_figures_metrics_and_report(tmp_path):
     case2 = [r for r in rows if r["case"] == "case2" and r["controller"] == "cafhc"]
     assert all(float(r["max_abs_error_deg"]) <= 0.65 for r in case2)
     html = (tmp_path / "report.html").read_text()
-    assert html.count("data:image/png;base64,") == 6 and "CAFHC" in html.upper()
+    # 6 paper figures and one mechanisms figure per scenario beyond the paper
+    assert html.count("data:image/png;base64,") == 12 and "CAFHC" in html.upper()
+    assert html.index("Claim by claim") < html.index("Metrics") < html.index("Beyond the paper")
+    assert "0.65 deg" in html and "reproduced" in html
+    beyond = list(csv.DictReader(open(tmp_path / "beyond" / "metrics.csv")))
+    assert len(beyond) == 36  # 6 scenarios x 2 controllers x 3 channels
+    assert all(r["max_abs_deflection_command_deg"] not in ("", "nan") for r in beyond)
+    assert sorted(p.name for p in (tmp_path / "beyond").glob("*_mechanisms.png")) == [
+        "case1_transient_mechanisms.png", "case2_actuator_mechanisms.png", "case2_aero_mismatch_mechanisms.png",
+        "case2_mismatch_mechanisms.png", "case2_outside_mechanisms.png", "case2_saturation_mechanisms.png"]
+    out = " ".join(result.output.split())
+    assert "The paper's claims" in out and "Beyond the paper: CAFHC against AFHC" in out
+    assert "Traceback" not in result.output
     for name in ("case1_cafhc.nc", "case1_afhc.nc", "case2_cafhc.nc", "case2_afhc.nc"):
         ds = xr.open_dataset(tmp_path / name)
         assert ds.attitude.attrs["units"] == "deg" and list(ds.channel.values) == ["roll", "pitch", "yaw"]
