@@ -104,7 +104,7 @@ def plant_steps(scenario: str | Path = "case1", n_steps: int = 5000, batch: int 
 # ----------------------------------------------------------------------------- (b) one closed-loop run
 def closed_loop_inputs(scenario, controller: str = "cafhc"):
     """What ``rlvsim.sim.run.simulate`` hands ``run_loop`` for a closed-loop scenario:
-    ``(p, x0, ctrl, cparams, c0, spec, sensor, sparams, s0)``."""
+    ``(p, x0, ctrl, cparams, c0, spec, sensor, sparams, s0, rparams)``."""
     from rlvsim.control.setup import sensor_of
     from rlvsim.dynamics.rigid_body import evaluate, plant_input
     from rlvsim.sim.run import closed_loop_spec, controller_params
@@ -115,7 +115,7 @@ def closed_loop_inputs(scenario, controller: str = "cafhc"):
     _, meas0 = evaluate(0.0, x0, plant_input(), p)
     sensor, sparams = sensor_of(scenario.spec.measurement, spec.dt_sample)
     s0 = None if sensor is None else sensor.init(sparams, meas0)
-    return p, x0, ctrl, cparams, ctrl.init(cparams, meas0), spec, sensor, sparams, s0
+    return p, x0, ctrl, cparams, ctrl.init(cparams, meas0), spec, sensor, sparams, s0, scenario.reference_params()
 
 
 def closed_loop_warm(scenario: str = "case1", controller: str = "cafhc", duration_s: float | None = None,
@@ -125,17 +125,17 @@ def closed_loop_warm(scenario: str = "case1", controller: str = "cafhc", duratio
     from rlvsim.sim.engine import run_loop
 
     sc = scenario_with(scenario, duration_s)
-    p, x0, ctrl, cparams, c0, spec, sensor, sparams, s0 = closed_loop_inputs(sc, controller)
+    p, x0, ctrl, cparams, c0, spec, sensor, sparams, s0, rparams = closed_loop_inputs(sc, controller)
 
     def run():
-        return run_loop(p, x0, ctrl, cparams, c0, spec, sensor=sensor, sparams=sparams, s0=s0)
+        return run_loop(p, x0, ctrl, cparams, c0, spec, sensor=sensor, sparams=sparams, s0=s0, rparams=rparams)
 
     first, best, (carry, _) = _timed(run, repeats=repeats)
     duration = sc.spec.simulation.duration
     n_samples = spec.n_blocks * spec.save_every
     return {"scenario": sc.name, "controller": controller, "duration_s": duration,
             "sample_rate_hz": 1.0 / spec.dt_sample, "plant_substeps": spec.substeps,
-            "fuzzy_sets_per_input": sc.spec.cafhc.fuzzy_sets, "completed": int(carry.status) == 0,
+            "fuzzy_sets_per_input": getattr(sc.spec.cafhc, "fuzzy_sets", None), "completed": int(carry.status) == 0,
             "first_call_s": first, "wall_s": best, "samples_per_s": n_samples / best,
             "realtime_factor": duration / best, "wall_25s_s": best * PAPER_DURATION_S / duration}
 
@@ -254,14 +254,15 @@ def campaign_throughput(batch_sizes=(1, 4, 16, 64, 256, 1024, 4096), duration_s:
     from rlvsim.sim.engine import run_loop
 
     sc = scenario_with(scenario, duration_s)
-    p, x0, ctrl, cparams, _, spec, sensor, sparams, _ = closed_loop_inputs(sc, controller)
+    p, x0, ctrl, cparams, _, spec, sensor, sparams, _, rparams = closed_loop_inputs(sc, controller)
     if sensor is not None:
         raise ValueError("campaign_throughput: scenarios with a sensor model are not batched here")
 
     def one(density_scale, x_init):
         pp = replace(p, density_scale=density_scale)
         _, meas0 = evaluate(0.0, x_init, plant_input(), pp)
-        carry, (t, meas, _u, _info, ok) = run_loop(pp, x_init, ctrl, cparams, ctrl.init(cparams, meas0), spec)
+        carry, (t, meas, _u, _info, ok) = run_loop(pp, x_init, ctrl, cparams, ctrl.init(cparams, meas0), spec,
+                                                   rparams=rparams)
         return carry.status, jnp.stack([meas.roll, meas.pitch, meas.yaw], axis=-1)
 
     fn = jax.jit(jax.vmap(one))

@@ -52,8 +52,9 @@ def case1_rlvsim():
     from rlvsim.sim.engine import run_loop
 
     sc = scenario_with("case1", CASE1_SPAN_S)
-    p, x0, ctrl, cparams, c0, spec, sensor, sparams, s0 = workloads.closed_loop_inputs(sc, "cafhc")
-    carry, (t, meas, u, _info, ok) = run_loop(p, x0, ctrl, cparams, c0, spec, sensor=sensor, sparams=sparams, s0=s0)
+    p, x0, ctrl, cparams, c0, spec, sensor, sparams, s0, rparams = workloads.closed_loop_inputs(sc, "cafhc")
+    carry, (t, meas, u, _info, ok) = run_loop(p, x0, ctrl, cparams, c0, spec, sensor=sensor, sparams=sparams, s0=s0,
+                                              rparams=rparams)
     assert int(carry.status) == 0 and bool(np.all(np.asarray(ok)))
     return {"time": np.asarray(t),
             "attitude": np.stack([np.asarray(meas.roll), np.asarray(meas.pitch), np.asarray(meas.yaw)], axis=-1),

@@ -40,24 +40,26 @@ def _fail(message: str, code: int = 2):
 def run_command(
     scenario: str = typer.Argument(..., help="Scenario: a TOML path or a shipped name (see `rlvsim list`)."),
     controller: str = typer.Option("cafhc", "--controller", "-c",
-                                   help="Controller: cafhc, afhc, or none (open loop, the scenario's schedule)."),
+                                   help="Controller: a registered name (`rlvsim list`), path/to/file.py:ClassName, "
+                                        "or none (open loop, the scenario's schedule)."),
+    controller_params: Optional[Path] = typer.Option(None, "--controller-params",
+                                                     help="TOML file with the controller's parameters "
+                                                          "(instead of the scenario's [controllers.NAME])."),
     out: Path = typer.Option(Path("results"), "--out", "-o", help="Output folder."),
 ):
     """Simulate a scenario and write DIR/<scenario>_<controller>.nc."""
     from rlvsim.scenario import load_scenario
-    from rlvsim.control.registry import controller_names
     from rlvsim.sim.run import simulate
 
-    if controller not in controller_names():
-        _fail(f"--controller: unknown controller {controller!r}; allowed: {', '.join(controller_names())}")
     try:
         sc = load_scenario(scenario)
-        if controller != "none" and sc.spec.cafhc is None:
-            controller = "none" if sc.spec.open_loop is not None else controller
+        if controller != "none" and not sc.has_reference and sc.spec.open_loop is not None:
+            controller = "none"
         with console.status(f"simulating {sc.name} with {controller} ..."):
-            result = simulate(sc, controller)
+            result = simulate(sc, controller, params=controller_params)
     except InputError as exc:
         _fail(str(exc))
+    controller = result.controller
     path = result.to_netcdf(out / f"{sc.name}_{controller}.nc")
     if controller != "none":
         fig = result.plot()

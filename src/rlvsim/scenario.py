@@ -17,6 +17,7 @@ import jax.numpy as jnp
 from pydantic import model_validator
 
 from rlvsim.config import InputError, Q, QList, QVec, Strict, load_toml, resolve_shipped, shipped_names, validate
+from rlvsim.control.reference import ReferenceProfile, ReferenceSection, reference_from_sine_command
 from rlvsim.control.setup import (
     CafhcSection,
     CommandSection,
@@ -182,6 +183,18 @@ class ScenarioFile(Strict):
     measurement: MeasurementSection | None = None
     cafhc: CafhcSection | None = None
     plant: PlantSection | None = None
+    #: the attitude reference handed to every controller (control/reference.py); absent:
+    #: the sines of ``[command.*]``
+    reference: ReferenceSection | None = None
+    #: ``[controllers.<name>]``: each controller's own parameters (validated by that controller)
+    controllers: dict[str, dict] | None = None
+
+    @model_validator(mode="after")
+    def _one_reference(self):
+        if self.reference is not None and "command" in self.model_fields_set:
+            raise ValueError("reference: give the attitude reference either as [reference] or as [command.*], "
+                             "not both")
+        return self
 
 
 class Scenario:
@@ -226,6 +239,17 @@ class Scenario:
         return PlantParams(earth=self.earth(), wind=self.wind(), vehicle=vehicle,
                            density_scale=self.spec.atmosphere.density_scale,
                            perturbation=perturbation_of(pert, self.spec.disturbance) if perturbed else None)
+
+    def reference_params(self) -> ReferenceProfile:
+        """The attitude reference: ``[reference]``, else the sines of ``[command.*]``."""
+        if self.spec.reference is not None:
+            return self.spec.reference.params()
+        return reference_from_sine_command(self.spec.command.params())
+
+    @property
+    def has_reference(self) -> bool:
+        """Whether the file states an attitude reference (``[reference]`` or ``[command.*]``)."""
+        return self.spec.reference is not None or "command" in self.spec.model_fields_set
 
     def initial_state(self) -> PlantState:
         i = self.spec.initial

@@ -139,6 +139,7 @@ class CampaignKernel:
         self.controller_name = controller
         sc = campaign.scenario
         self.ctrl, self.cparams = controller_params(sc, controller)
+        self.rparams = sc.reference_params()
         self.spec = closed_loop_spec(sc)
         self.base = base_inputs(sc, with_perturbation=_needs_perturbation(campaign))
         self.sensor, self.sparams = sensor_of(sc.spec.measurement, self.spec.dt_sample)
@@ -158,7 +159,7 @@ class CampaignKernel:
             sparams = replace(self.sparams, seed=self.sparams.seed + run_index)
             s0 = self.sensor.init(sparams, meas0)
         carry, recs = run_loop(p, x0, self.ctrl, self.cparams, c0, self.spec, sensor=self.sensor,
-                               sparams=sparams, s0=s0)
+                               sparams=sparams, s0=s0, rparams=self.rparams)
         t, meas, _u, info, ok = recs
         n_reg = getattr(carry.c, "n_regularised", jnp.asarray(0))
         return {"status": carry.status, "t_fail": carry.t_fail, "n_regularised": n_reg, "t": t, "ok": ok,

@@ -201,9 +201,9 @@ class Campaign:
                                  f"allowed: {', '.join(n for n in known if n != 'none')}")
         if not c.controllers or len(set(c.controllers)) != len(c.controllers):
             raise InputError(f"{source}: campaign.controllers: give one or more distinct controllers")
-        if self.scenario.spec.cafhc is None:
-            raise InputError(f"{source}: campaign.scenario: {self.scenario.name!r} has no [cafhc] section: "
-                             "a campaign flies a closed loop")
+        if not self.scenario.has_reference:
+            raise InputError(f"{source}: campaign.scenario: {self.scenario.name!r} has no attitude reference "
+                             "([reference] or [command.*]): a campaign flies a closed loop")
         out = spec.output
         if out.history_interval is not None:
             k = out.history_interval / self.scenario.spec.simulation.output_interval

@@ -10,11 +10,12 @@ parameters as CAFHC (``CafhcParams``) and ignores those it has no use for.
 from __future__ import annotations
 
 import dataclasses
+from typing import ClassVar
 
 import jax.numpy as jnp
 
 from rlvsim._pytree import pytree_dataclass
-from rlvsim.control.cafhc import CafhcParams, tracking_control, tracking_signals
+from rlvsim.control.cafhc import DIAGNOSTICS, CafhcParams, CafhcSection, cafhc_params, tracking_control, tracking_signals
 from rlvsim.control.fuzzy import n_rules
 from rlvsim.control.tracking import AdaptiveParameters, adaptive_advance, adaptive_zeros
 from rlvsim.dynamics.rigid_body import plant_input
@@ -31,15 +32,23 @@ class AfhcState:
 class AFHC:
     region_variable: str = "error"
     fuzzy_input: str = "attitude"
-    name: str = "afhc"
+    name: ClassVar[str] = "afhc"
+    #: the same gains as CAFHC: ``[controllers.afhc]``, else ``[controllers.cafhc]`` (or ``[cafhc]``)
+    Parameters: ClassVar[type] = CafhcSection
+    parameter_sections: ClassVar[tuple[str, ...]] = ("cafhc",)
+    DIAGNOSTICS: ClassVar[dict] = DIAGNOSTICS
+
+    @classmethod
+    def build(cls, c: CafhcSection, scenario) -> tuple["AFHC", CafhcParams]:
+        return cls(region_variable=c.region_variable, fuzzy_input=c.fuzzy_input), cafhc_params(c, scenario)
 
     def init(self, p: CafhcParams, meas) -> AfhcState:
         W = n_rules(p.sets)
         return AfhcState(theta_f=adaptive_zeros((3,), W), theta_g=adaptive_zeros((3, 3), W), n_regularised=jnp.asarray(0))
 
-    def step(self, p: CafhcParams, st: AfhcState, t, meas):
+    def step(self, p: CafhcParams, st: AfhcState, t, meas, ref):
         g_ = p.gains
-        sig = tracking_signals(p, t, meas, self.region_variable, self.fuzzy_input)
+        sig = tracking_signals(p, t, meas, ref, self.region_variable, self.fuzzy_input)
         s, xi = sig["s"], sig["xi"]
         theta_f, theta_g = st.theta_f.value, st.theta_g.value
         u_T, _, _, ill = tracking_control(p, sig, theta_f, theta_g)
@@ -47,9 +56,8 @@ class AFHC:
                         theta_g=adaptive_advance(theta_g, -(g_.gamma_g * s[:, None] * u_T[None, :]), xi, p.dt),
                         n_regularised=st.n_regularised + ill.astype(st.n_regularised.dtype))
         zero3 = jnp.zeros(3)
-        info = dict(command=sig["yd"], error=sig["e"], tau=jnp.zeros(()), u_T=u_T, u_H=zero3, eps_F=zero3,
+        info = dict(tau=jnp.zeros(()), u_T=u_T, u_H=zero3, eps_F_norm=jnp.zeros(()),
                     theta_f_norm=jnp.sqrt(jnp.sum(theta_f**2)), theta_g_norm=jnp.sqrt(jnp.sum(theta_g**2)),
-                    m_f_norm=jnp.zeros(()), m_g_norm=jnp.zeros(()), xi_max=jnp.max(xi),
-                    n_regularised=st.n_regularised)
+                    m_f_norm=jnp.zeros(()), m_g_norm=jnp.zeros(()), xi_max=jnp.max(xi))
         return new, plant_input(deflection_command=u_T), info
 CONTROLLER = AFHC

@@ -25,15 +25,21 @@ period. Interpretations (docs/paper-notes.md):
 from __future__ import annotations
 
 import dataclasses
+import math
+from typing import ClassVar, Literal
 
 import jax.numpy as jnp
+import numpy as np
+from pydantic import model_validator
 
 from rlvsim import linalg3 as la
 from rlvsim._pytree import pytree_dataclass
+from rlvsim.config import Q, QVec, Strict
+from rlvsim.control.fuzzy import FuzzySets, basis, n_rules, uniform_sets
+from rlvsim.control.riccati import error_dynamics, solve_tracking_riccati
+from rlvsim.control.tracking import (AdaptiveParameters, adaptive_advance, adaptive_zeros, blend_weight,
+                                     fuzzy_estimate, regularised_solve, sgn)
 from rlvsim.dynamics.attitude_model import attitude_model
-from rlvsim.control.fuzzy import FuzzySets, basis, n_rules
-from rlvsim.control.tracking import (AdaptiveParameters, SineCommand, adaptive_advance, adaptive_zeros, blend_weight,
-                                     command, fuzzy_estimate, regularised_solve, sgn)
 from rlvsim.dynamics.rigid_body import plant_input
 from rlvsim.vehicle.model import Vehicle
 
@@ -62,7 +68,6 @@ class CafhcParams:
     nominal: Vehicle
     gains: AdaptiveGains
     sets: FuzzySets
-    command: SineCommand
     Rx: float
     R0: float
     boundary_layer: float
@@ -80,14 +85,14 @@ class CafhcState:
     n_regularised: jnp.ndarray
 
 
-def tracking_signals(p: CafhcParams, t, meas, region_variable: str, fuzzy_input: str = "attitude"):
+def tracking_signals(p: CafhcParams, t, meas, ref, region_variable: str, fuzzy_input: str = "attitude"):
     """Errors, model, fuzzy basis and the tracking-controller ingredients at one sample.
 
     ``region_variable`` (``"error"`` or ``"attitude"``) is the vector whose norm decides
     ``Omega`` and the blend; ``fuzzy_input`` (the same choices) is what the basis is fed."""
     x = jnp.stack([meas.roll, meas.pitch, meas.yaw])
     xdot = meas.euler_rates
-    yd, yd_dot, yd_ddot = command(p.command, t)
+    yd, yd_dot, yd_ddot = ref.y, ref.y_dot, ref.y_ddot
     e, edot = yd - x, yd_dot - xdot
     g_ = p.gains
     KE = g_.k2 * e + g_.k1 * edot
@@ -116,16 +121,24 @@ class CAFHC:
 
     region_variable: str = "error"
     fuzzy_input: str = "attitude"
-    name: str = "cafhc"
+    name: ClassVar[str] = "cafhc"
+    Parameters: ClassVar[type] = None  # CafhcSection, set below
+    DIAGNOSTICS: ClassVar[dict] = None  # set below
+
+    @classmethod
+    def build(cls, c: "CafhcSection", scenario) -> tuple["CAFHC", CafhcParams]:
+        """The controller and its parameters from its section and the scenario (nominal
+        vehicle, initial attitude, sample period)."""
+        return cls(region_variable=c.region_variable, fuzzy_input=c.fuzzy_input), cafhc_params(c, scenario)
 
     def init(self, p: CafhcParams, meas) -> CafhcState:
         W = n_rules(p.sets)
         return CafhcState(theta_f=adaptive_zeros((3,), W), theta_g=adaptive_zeros((3, 3), W), xhat_dot=meas.euler_rates,
                           m_f=jnp.zeros(3), m_g=jnp.zeros((3, 3)), n_regularised=jnp.asarray(0))
 
-    def step(self, p: CafhcParams, st: CafhcState, t, meas):
+    def step(self, p: CafhcParams, st: CafhcState, t, meas, ref):
         g_ = p.gains
-        sig = tracking_signals(p, t, meas, self.region_variable, self.fuzzy_input)
+        sig = tracking_signals(p, t, meas, ref, self.region_variable, self.fuzzy_input)
         s, xi, f, gm = sig["s"], sig["xi"], sig["f"], sig["g"]
         theta_f, theta_g = st.theta_f.value, st.theta_g.value
         u_T, df_hat, dg_hat, ill_T = tracking_control(p, sig, theta_f, theta_g)
@@ -150,9 +163,105 @@ class CAFHC:
                          xhat_dot=st.xhat_dot + dt * xhat_ddot, m_f=st.m_f + dt * m_f_dot,
                          m_g=st.m_g + dt * m_g_dot,
                          n_regularised=st.n_regularised + (ill_T | ill_H).astype(st.n_regularised.dtype))
-        info = dict(command=sig["yd"], error=sig["e"], tau=tau, u_T=u_T, u_H=u_H, eps_F=eps_F,
+        info = dict(tau=tau, u_T=u_T, u_H=u_H, eps_F_norm=jnp.sqrt(la.dot(eps_F, eps_F)),
                     theta_f_norm=jnp.sqrt(jnp.sum(theta_f**2)), theta_g_norm=jnp.sqrt(jnp.sum(theta_g**2)),
                     m_f_norm=jnp.sqrt(jnp.sum(st.m_f**2)), m_g_norm=jnp.sqrt(jnp.sum(st.m_g**2)),
-                    xi_max=jnp.max(xi), n_regularised=st.n_regularised)
+                    xi_max=jnp.max(xi))
         return new, plant_input(deflection_command=u), info
+
+class CafhcSection(Strict):
+    k1: QVec("per_second", 3) = (5.0, 5.0, 5.0)
+    k2: QVec("per_second2", 3) = (40.0, 25.0, 30.0)
+    rho: QVec("dimensionless", 3, gt=0) = (0.2, 0.2, 0.2)
+    r: QVec("dimensionless", 3, gt=0) = None
+    Q_diagonal: QVec("dimensionless", 2, gt=0) = (1.0, 1.0)
+    beta: QVec("dimensionless", 3, ge=0) = (1.0, 1.0, 1.0)
+    alpha_F: QVec("per_second", 3, gt=0) = (12.0, 10.0, 12.0)
+    gamma_f: QVec("dimensionless", 3, ge=0) = (100.0, 100.0, 90.0)
+    gamma_g: Q("dimensionless", ge=0) = 95.0
+    gamma_eps: QVec("dimensionless", 3, ge=0) = (0.12, 0.12, 0.12)
+    eta_f: QVec("dimensionless", 3, ge=0) = (90.0, 85.0, 90.0)
+    eta_g: Q("dimensionless", ge=0) = 90.0
+    eps_f: QVec("dimensionless", 3, gt=0) = (0.12, 0.12, 0.12)
+    eps_g: Q("dimensionless", gt=0) = 0.1
+    Rx: Q("angle", gt=0)
+    R0: Q("angle", ge=0)
+    region_variable: Literal["error", "attitude"] = "error"
+    #: what the fuzzy basis (23) is fed: the attitude angles (the paper) or the tracking error
+    fuzzy_input: Literal["attitude", "error"] = "attitude"
+    boundary_layer: Q("dimensionless", ge=0) = 0.0
+    regularisation: Q("dimensionless", gt=0, lt=1) = 1e-6
+    fuzzy_sets: int = 5
+    #: centre of the sets per input; absent: the initial attitude (fuzzy_input "attitude") or 0 ("error")
+    fuzzy_centre: QVec("angle", 3) = None
+    fuzzy_half_range: QVec("angle", 3, gt=0) = None
+    fuzzy_width_factor: Q("dimensionless", gt=0) = 1.0
+
+    @model_validator(mode="after")
+    def _checks(self):
+        for i, (k1, k2) in enumerate(zip(self.k1, self.k2)):
+            if not (k1 > 0 and k2 > 0):
+                raise ValueError(f"cafhc.k1, cafhc.k2: p(s) = s^2 + k1 s + k2 must be Hurwitz; channel {i}: "
+                                 f"k1 = {k1:g}, k2 = {k2:g}; allowed: k1 > 0 and k2 > 0")
+        if not self.Rx > self.R0:
+            raise ValueError(f"cafhc.R0: must be smaller than cafhc.Rx (got R0 = {math.degrees(self.R0):g} deg, "
+                             f"Rx = {math.degrees(self.Rx):g} deg); allowed: 0 <= R0 < Rx")
+        if not 1 <= self.fuzzy_sets <= 15:
+            raise ValueError(f"cafhc.fuzzy_sets: {self.fuzzy_sets} is out of range; allowed: 1..15 per input")
+        return self
+
+
+def fuzzy_centre_of(c: CafhcSection, initial_attitude=(0.0, 0.0, 0.0)) -> tuple[float, float, float]:
+    """The sets' centre per input (rad): ``fuzzy_centre`` when given, else the scenario's
+    initial attitude for attitude inputs and zero for error inputs."""
+    if c.fuzzy_centre is not None:
+        return tuple(c.fuzzy_centre)
+    return tuple(float(a) for a in initial_attitude) if c.fuzzy_input == "attitude" else (0.0, 0.0, 0.0)
+
+
+def fuzzy_sets_of(c: CafhcSection, initial_attitude=(0.0, 0.0, 0.0)) -> FuzzySets:
+    """Gaussian sets spread over ``fuzzy_half_range`` (default Rx) about ``fuzzy_centre_of``."""
+    half = c.fuzzy_half_range if c.fuzzy_half_range is not None else (c.Rx,) * 3
+    base = uniform_sets(c.fuzzy_sets, half, c.fuzzy_width_factor)
+    centre = fuzzy_centre_of(c, initial_attitude)
+    return FuzzySets(centres=base.centres + jnp.asarray(centre)[:, None], widths=base.widths)
+
+
+def gains_of(c: CafhcSection) -> AdaptiveGains:
+    r = c.r if c.r is not None else tuple(2 * rho**2 for rho in c.rho)
+    PB = []
+    for i in range(3):
+        A, B = error_dynamics(c.k1[i], c.k2[i])
+        sol = solve_tracking_riccati(A, B, np.diag(c.Q_diagonal), c.rho[i], r[i])
+        PB.append((sol.P @ B)[:, 0])
+    v = lambda t: jnp.asarray(t, dtype=float)  # noqa: E731
+    return AdaptiveGains(k1=v(c.k1), k2=v(c.k2), PB=jnp.asarray(np.array(PB)), r=v(r), beta=v(c.beta),
+                         alpha_F=v(c.alpha_F), gamma_f=v(c.gamma_f), gamma_g=jnp.full((3, 3), c.gamma_g),
+                         gamma_eps=v(c.gamma_eps), eta_f=v(c.eta_f), eta_g=jnp.full((3, 3), c.eta_g),
+                         eps_f=v(c.eps_f), eps_g=jnp.full((3, 3), c.eps_g))
+
+
+def cafhc_params(c: "CafhcSection", scenario) -> CafhcParams:
+    """``CafhcParams`` of a section on a scenario: the scenario's vehicle as the nominal
+    model, fuzzy sets centred per ``fuzzy_centre_of`` on its initial attitude."""
+    i = scenario.spec.initial
+    return CafhcParams(nominal=scenario.vehicle, gains=gains_of(c), sets=fuzzy_sets_of(c, (i.roll, i.pitch, i.yaw)),
+                       Rx=c.Rx, R0=c.R0, boundary_layer=c.boundary_layer, regularisation=c.regularisation,
+                       dt=1.0 / scenario.spec.controller.sample_rate)
+
+
+#: what ``step`` reports each sample: key -> (dims after time, SI unit, long name)
+DIAGNOSTICS = {
+    "tau": ((), "1", "blend weight tau, eq. (62)"),
+    "u_T": (("surface",), "rad", "tracking controller's deflection u_T, eq. (25)"),
+    "u_H": (("surface",), "rad", "stabilisation controller's deflection u_H, eq. (49)"),
+    "eps_F_norm": ((), "rad/s", "norm of the identification error eps_F, eq. (34)"),
+    "theta_f_norm": ((), "1", "norm of the fuzzy parameters theta_f"),
+    "theta_g_norm": ((), "1", "norm of the fuzzy parameters theta_g"),
+    "m_f_norm": ((), "1", "norm of the boundary estimates m_f"),
+    "m_g_norm": ((), "1", "norm of the boundary estimates m_g"),
+    "xi_max": ((), "1", "largest fuzzy basis function, eq. (23)"),
+}
+CAFHC.Parameters = CafhcSection
+CAFHC.DIAGNOSTICS = DIAGNOSTICS
 CONTROLLER = CAFHC

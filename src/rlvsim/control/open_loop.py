@@ -32,7 +32,7 @@ class DeflectionSchedule:
     def init(self, params: ScheduleParams, meas):
         return jnp.zeros(())
 
-    def step(self, params: ScheduleParams, state, t, meas):
+    def step(self, params: ScheduleParams, state, t, meas, ref=None):
         if self.interpolation == "linear":
             cmd = interp(t, params.times, params.deflections.T)
         else:

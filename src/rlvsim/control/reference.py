@@ -520,3 +520,22 @@ def load_reference(section: dict, source: str = "scenario") -> ReferenceSection:
     if not isinstance(section, dict):
         raise InputError(f"{source}: invalid input\n  reference: must be a table")
     return validate(_ReferenceFile, {"reference": section}, source).reference
+
+
+# --------------------------------------------------------------------------- what a controller receives
+
+
+@pytree_dataclass
+class ReferenceSample:
+    """The reference at one controller sample, per channel (roll, pitch, yaw):
+    ``y`` (rad), ``y_dot`` (rad/s), ``y_ddot`` (rad/s^2)."""
+
+    y: jnp.ndarray
+    y_dot: jnp.ndarray
+    y_ddot: jnp.ndarray
+
+
+def sample(p: ReferenceProfile, t) -> ReferenceSample:
+    """:func:`evaluate` as a :class:`ReferenceSample` (what the simulation hands the controller)."""
+    y, yd, ydd = evaluate(p, t)
+    return ReferenceSample(y=y, y_dot=yd, y_ddot=ydd)

@@ -1,9 +1,9 @@
-"""Closed-loop scenario sections: commands, perturbation, measurement, controller gains.
+"""Closed-loop scenario sections: commands, perturbation, measurement.
 
 Turns the validated ``[controller]``, ``[command.*]``, ``[perturbation]``,
-``[disturbance]``, ``[measurement]`` and ``[cafhc]`` sections of a scenario file into
-the engine's PyTrees. Riccati/Lyapunov solutions (eq. 26) are set-up work, done here
-with SciPy.
+``[disturbance]`` and ``[measurement]`` sections of a scenario file into the engine's
+PyTrees. A controller's own parameters live with the controller
+(``CafhcSection`` in ``control/cafhc.py``).
 """
 
 from __future__ import annotations
@@ -16,9 +16,7 @@ import numpy as np
 from pydantic import model_validator
 
 from rlvsim.config import InputError, Q, QVec, Strict
-from rlvsim.control.cafhc import AdaptiveGains
-from rlvsim.control.fuzzy import FuzzySets, uniform_sets
-from rlvsim.control.riccati import error_dynamics, solve_tracking_riccati
+from rlvsim.control.cafhc import CafhcSection, fuzzy_centre_of, fuzzy_sets_of, gains_of  # noqa: F401 (re-exported)
 from rlvsim.control.tracking import SineCommand
 from rlvsim.dynamics.rigid_body import AttitudeChannelPerturbation
 from rlvsim.sim.sensors import Sensor, SensorParams
@@ -66,82 +64,6 @@ class MeasurementSection(Strict):
     rate_noise_std: QVec("angular_rate", 3, ge=0) = (0.0, 0.0, 0.0)
     delay: Q("time", ge=0, le=1.0) = 0.0
     seed: int = 0
-
-
-def _vec3_or_scalar(dim, **kw):
-    return QVec(dim, 3, **kw)
-
-
-class CafhcSection(Strict):
-    k1: QVec("per_second", 3) = (5.0, 5.0, 5.0)
-    k2: QVec("per_second2", 3) = (40.0, 25.0, 30.0)
-    rho: QVec("dimensionless", 3, gt=0) = (0.2, 0.2, 0.2)
-    r: QVec("dimensionless", 3, gt=0) = None
-    Q_diagonal: QVec("dimensionless", 2, gt=0) = (1.0, 1.0)
-    beta: QVec("dimensionless", 3, ge=0) = (1.0, 1.0, 1.0)
-    alpha_F: QVec("per_second", 3, gt=0) = (12.0, 10.0, 12.0)
-    gamma_f: QVec("dimensionless", 3, ge=0) = (100.0, 100.0, 90.0)
-    gamma_g: Q("dimensionless", ge=0) = 95.0
-    gamma_eps: QVec("dimensionless", 3, ge=0) = (0.12, 0.12, 0.12)
-    eta_f: QVec("dimensionless", 3, ge=0) = (90.0, 85.0, 90.0)
-    eta_g: Q("dimensionless", ge=0) = 90.0
-    eps_f: QVec("dimensionless", 3, gt=0) = (0.12, 0.12, 0.12)
-    eps_g: Q("dimensionless", gt=0) = 0.1
-    Rx: Q("angle", gt=0)
-    R0: Q("angle", ge=0)
-    region_variable: Literal["error", "attitude"] = "error"
-    #: what the fuzzy basis (23) is fed: the attitude angles (the paper) or the tracking error
-    fuzzy_input: Literal["attitude", "error"] = "attitude"
-    boundary_layer: Q("dimensionless", ge=0) = 0.0
-    regularisation: Q("dimensionless", gt=0, lt=1) = 1e-6
-    fuzzy_sets: int = 5
-    #: centre of the sets per input; absent: the initial attitude (fuzzy_input "attitude") or 0 ("error")
-    fuzzy_centre: QVec("angle", 3) = None
-    fuzzy_half_range: QVec("angle", 3, gt=0) = None
-    fuzzy_width_factor: Q("dimensionless", gt=0) = 1.0
-
-    @model_validator(mode="after")
-    def _checks(self):
-        for i, (k1, k2) in enumerate(zip(self.k1, self.k2)):
-            if not (k1 > 0 and k2 > 0):
-                raise ValueError(f"cafhc.k1, cafhc.k2: p(s) = s^2 + k1 s + k2 must be Hurwitz; channel {i}: "
-                                 f"k1 = {k1:g}, k2 = {k2:g}; allowed: k1 > 0 and k2 > 0")
-        if not self.Rx > self.R0:
-            raise ValueError(f"cafhc.R0: must be smaller than cafhc.Rx (got R0 = {math.degrees(self.R0):g} deg, "
-                             f"Rx = {math.degrees(self.Rx):g} deg); allowed: 0 <= R0 < Rx")
-        if not 1 <= self.fuzzy_sets <= 15:
-            raise ValueError(f"cafhc.fuzzy_sets: {self.fuzzy_sets} is out of range; allowed: 1..15 per input")
-        return self
-
-
-def fuzzy_centre_of(c: CafhcSection, initial_attitude=(0.0, 0.0, 0.0)) -> tuple[float, float, float]:
-    """The sets' centre per input (rad): ``fuzzy_centre`` when given, else the scenario's
-    initial attitude for attitude inputs and zero for error inputs."""
-    if c.fuzzy_centre is not None:
-        return tuple(c.fuzzy_centre)
-    return tuple(float(a) for a in initial_attitude) if c.fuzzy_input == "attitude" else (0.0, 0.0, 0.0)
-
-
-def fuzzy_sets_of(c: CafhcSection, initial_attitude=(0.0, 0.0, 0.0)) -> FuzzySets:
-    """Gaussian sets spread over ``fuzzy_half_range`` (default Rx) about ``fuzzy_centre_of``."""
-    half = c.fuzzy_half_range if c.fuzzy_half_range is not None else (c.Rx,) * 3
-    base = uniform_sets(c.fuzzy_sets, half, c.fuzzy_width_factor)
-    centre = fuzzy_centre_of(c, initial_attitude)
-    return FuzzySets(centres=base.centres + jnp.asarray(centre)[:, None], widths=base.widths)
-
-
-def gains_of(c: CafhcSection) -> AdaptiveGains:
-    r = c.r if c.r is not None else tuple(2 * rho**2 for rho in c.rho)
-    PB = []
-    for i in range(3):
-        A, B = error_dynamics(c.k1[i], c.k2[i])
-        sol = solve_tracking_riccati(A, B, np.diag(c.Q_diagonal), c.rho[i], r[i])
-        PB.append((sol.P @ B)[:, 0])
-    v = lambda t: jnp.asarray(t, dtype=float)  # noqa: E731
-    return AdaptiveGains(k1=v(c.k1), k2=v(c.k2), PB=jnp.asarray(np.array(PB)), r=v(r), beta=v(c.beta),
-                         alpha_F=v(c.alpha_F), gamma_f=v(c.gamma_f), gamma_g=jnp.full((3, 3), c.gamma_g),
-                         gamma_eps=v(c.gamma_eps), eta_f=v(c.eta_f), eta_g=jnp.full((3, 3), c.eta_g),
-                         eps_f=v(c.eps_f), eps_g=jnp.full((3, 3), c.eps_g))
 
 
 def perturbation_of(pert: PerturbationSection | None, dist: DisturbanceSection | None):

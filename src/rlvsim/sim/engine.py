@@ -20,6 +20,7 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
+from rlvsim.control.reference import sample as reference_sample
 from rlvsim.dynamics.rigid_body import PlantInput, PlantParams, PlantState, evaluate, plant_input, state_is_valid
 from rlvsim.sim.integrators import rk4_step
 
@@ -51,16 +52,24 @@ def _tree_where(cond, a, b):
     return jax.tree_util.tree_map(lambda ai, bi: jnp.where(cond, ai, bi), a, b)
 
 
-def _measure_and_command(controller, cparams, sensor, sparams, p, carry: Carry, t):
+def _measure_and_command(controller, cparams, sensor, sparams, p, carry: Carry, t, rparams=None):
+    """Measure, evaluate the reference, run the controller. With a reference, ``info``
+    also holds the ``command`` (``ref.y``) and the ``error`` (``ref.y`` minus the
+    measured attitude), recorded by the simulation for every controller."""
     _, meas = evaluate(t, carry.x, carry.u, p)
     s_new, seen = (carry.s, meas) if sensor is None else sensor.measure(sparams, carry.s, meas)
-    c_new, u, info = controller.step(cparams, carry.c, t, seen)
+    ref = None if rparams is None else reference_sample(rparams, t)
+    c_new, u, info = controller.step(cparams, carry.c, t, seen, ref)
+    if ref is not None:
+        info = {**info, "command": ref.y, "error": ref.y - jnp.stack([seen.roll, seen.pitch, seen.yaw])}
     return meas, c_new, u, info, s_new
 
 
-def _sample(controller, cparams, sensor, sparams, p, spec: LoopSpec, t0, carry: Carry, record: bool):
+def _sample(controller, cparams, sensor, sparams, p, spec: LoopSpec, t0, carry: Carry, record: bool,
+            rparams=None):
     t = t0 + carry.i * spec.dt_sample
-    meas, c_new, u, info, s_new = _measure_and_command(controller, cparams, sensor, sparams, p, carry, t)
+    meas, c_new, u, info, s_new = _measure_and_command(controller, cparams, sensor, sparams, p, carry, t,
+                                                       rparams)
     dt = spec.dt_sample / spec.substeps
     x_new = carry.x
     for k in range(spec.substeps):
@@ -78,22 +87,23 @@ def _sample(controller, cparams, sensor, sparams, p, spec: LoopSpec, t0, carry: 
 
 @partial(jax.jit, static_argnames=("controller", "sensor", "spec"))
 def run_loop(p: PlantParams, x0: PlantState, controller, cparams, c0, spec: LoopSpec, t0=0.0,
-             sensor=None, sparams=None, s0=None):
+             sensor=None, sparams=None, s0=None, rparams=None):
     """Run ``spec`` from ``(t0, x0)``; returns the final carry and the records.
 
     ``controller`` (static) with its ``cparams`` and initial state ``c0``; an optional
     ``sensor`` (static) with ``sparams`` and initial state ``s0`` sits between the
-    plant and the controller. Records are stacked along a leading axis of
+    plant and the controller; ``rparams`` (a ``ReferenceProfile``, optional) is the
+    reference, evaluated at every sample and handed to the controller. Records are stacked along a leading axis of
     ``spec.n_blocks + 1``: the sample at the start of each block and the final instant.
     """
     carry = Carry(x=x0, c=c0, i=jnp.asarray(0), status=jnp.asarray(0), t_fail=jnp.asarray(jnp.inf),
                   u=plant_input(), s=s0)
 
     def block(carry, _):
-        carry, rec = _sample(controller, cparams, sensor, sparams, p, spec, t0, carry, True)
+        carry, rec = _sample(controller, cparams, sensor, sparams, p, spec, t0, carry, True, rparams)
 
         def inner(c, _):
-            c, _ = _sample(controller, cparams, sensor, sparams, p, spec, t0, c, False)
+            c, _ = _sample(controller, cparams, sensor, sparams, p, spec, t0, c, False, rparams)
             return c, None
 
         carry, _ = jax.lax.scan(inner, carry, None, length=spec.save_every - 1)
@@ -101,7 +111,7 @@ def run_loop(p: PlantParams, x0: PlantState, controller, cparams, c0, spec: Loop
 
     carry, recs = jax.lax.scan(block, carry, None, length=spec.n_blocks)
     t_end = t0 + carry.i * spec.dt_sample
-    meas, _, u, info, _ = _measure_and_command(controller, cparams, sensor, sparams, p, carry, t_end)
+    meas, _, u, info, _ = _measure_and_command(controller, cparams, sensor, sparams, p, carry, t_end, rparams)
     code = state_is_valid(carry.x, meas)
     newly = (carry.status == 0) & (code != 0)
     status = jnp.where(newly, code, carry.status)

@@ -81,31 +81,91 @@ def closed_loop_spec(scenario: Scenario) -> LoopSpec:
                     save_every=int(round(save_every)))
 
 
-def controller_params(scenario: Scenario, controller_name: str):
-    """The controller object and its parameters for a closed-loop scenario."""
+def controller_section(scenario: Scenario, cls, params=None):
+    """The validated parameters of controller class ``cls`` for ``scenario``.
+
+    In order: ``params`` (a dict, or the path of a TOML file holding the section's keys),
+    the scenario's ``[controllers.<name>]``, the sections the class also reads
+    (``parameter_sections``), and the paper's legacy ``[cafhc]`` for those reading CAFHC's
+    gains. ``None`` for a controller without parameters."""
+    from pathlib import Path
+
+    from rlvsim.config import InputError, load_toml, validate
+
+    model = getattr(cls, "Parameters", None)
+    name = getattr(cls, "name", cls.__name__)
+    if model is None:
+        return None
+    if params is not None:
+        if isinstance(params, (str, Path)):
+            data, source = load_toml(params), str(params)
+        else:
+            data, source = dict(params), f"{scenario.source}: parameters of {name}"
+        return validate(model, data, source)
+    sections = scenario.spec.controllers or {}
+    for key in (name, *getattr(cls, "parameter_sections", ())):
+        if key in sections:
+            return _validate_section(model, sections[key], f"{scenario.source}: controllers.{key}")
+        if key == "cafhc" and scenario.spec.cafhc is not None:
+            return scenario.spec.cafhc
+    try:
+        return model.model_validate({})
+    except Exception:
+        wanted = " or ".join(f"[controllers.{k}]" for k in (name, *getattr(cls, "parameter_sections", ())))
+        raise InputError(f"{scenario.source}: {wanted}: the scenario has no parameters for controller {name!r}; "
+                         f"add the section, or pass a parameter file (--controller-params FILE)") from None
+
+
+def _validate_section(model, data, source):
+    from rlvsim.config import InputError, validate
+
+    if not isinstance(data, dict):
+        raise InputError(f"{source}: must be a table of the controller's parameters")
+    return validate(model, data, source)
+
+
+def controller_params(scenario: Scenario, controller_name: str, params=None):
+    """The controller object and its parameters (``build``) for a closed-loop scenario.
+    ``controller_name``: a registered name or ``path/to/file.py:ClassName``."""
     from rlvsim.config import InputError
-    from rlvsim.control.cafhc import CafhcParams
-    from rlvsim.control.registry import controller_names, controllers
-    from rlvsim.control.setup import fuzzy_sets_of, gains_of
+    from rlvsim.control.registry import resolve
 
-    CONTROLLERS = controllers()
-    if controller_name not in CONTROLLERS:
-        raise InputError(f"controller: unknown controller {controller_name!r}; allowed: {', '.join(controller_names())}")
-    c = scenario.spec.cafhc
-    if c is None:
-        raise InputError(f"{scenario.source}: [cafhc]: the scenario has no controller gains; "
-                         f"add a [cafhc] section to fly it with {controller_name!r}")
-    ctrl = CONTROLLERS[controller_name](region_variable=c.region_variable, fuzzy_input=c.fuzzy_input)
-    i = scenario.spec.initial
-    params = CafhcParams(nominal=scenario.vehicle, gains=gains_of(c), sets=fuzzy_sets_of(c, (i.roll, i.pitch, i.yaw)),
-                         command=scenario.spec.command.params(), Rx=c.Rx, R0=c.R0,
-                         boundary_layer=c.boundary_layer, regularisation=c.regularisation,
-                         dt=1.0 / scenario.spec.controller.sample_rate)
-    return ctrl, params
+    cls = resolve(controller_name)
+    section = controller_section(scenario, cls, params)
+    try:
+        return cls.build(section, scenario)
+    except InputError:
+        raise
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+        name = getattr(cls, "name", controller_name)
+        raise InputError(f"{scenario.source}: controllers.{name}: the controller's set-up failed: {exc}") from None
 
 
-def simulate(scenario: Scenario | str, controller: str = "cafhc") -> SimulationResult:
-    """Fly ``scenario`` with ``controller`` (``cafhc``, ``afhc`` or ``none``)."""
+_TO_EDGE = {"rad": ("deg", 180.0 / np.pi), "rad/s": ("deg/s", 180.0 / np.pi), "rad/s2": ("deg/s2", 180.0 / np.pi)}
+
+
+def record_diagnostics(ds, info: dict, keep, declared: dict) -> None:
+    """Add a controller's diagnostics to ``ds``, one variable per ``info`` key (the
+    simulation's own ``command`` and ``error`` are already there).
+
+    ``declared``: the controller's ``DIAGNOSTICS``, ``key -> (dims after time, SI unit,
+    long name)``; angles are converted to degrees here, at the edge. An undeclared key
+    is recorded as it is, with generic dimension names and no unit."""
+    for key, value in info.items():
+        if key in ("command", "error"):
+            continue
+        arr = np.asarray(value)[keep]
+        dims, unit, long_name = declared.get(key, (tuple(f"{key}_dim{i}" for i in range(arr.ndim - 1)), "", key))
+        if len(dims) != arr.ndim - 1:
+            raise ValueError(f"controller diagnostic {key!r}: declared dims {dims} do not fit shape {arr.shape[1:]}")
+        edge_unit, scale = _TO_EDGE.get(unit, (unit, 1.0))
+        ds[key] = (("time", *dims), arr * scale if scale != 1.0 else arr, {"units": edge_unit, "long_name": long_name})
+
+
+def simulate(scenario: Scenario | str, controller: str = "cafhc", params=None) -> SimulationResult:
+    """Fly ``scenario`` with ``controller``: a registered name (``rlvsim list``), a
+    ``path/to/file.py:ClassName``, or ``none`` (open loop). ``params``: the controller's
+    parameters as a dict or a TOML file, instead of the scenario's ``[controllers.<name>]``."""
     from rlvsim.sim.result import R2D, SimulationResult
     from rlvsim.control.setup import sensor_of
 
@@ -113,7 +173,9 @@ def simulate(scenario: Scenario | str, controller: str = "cafhc") -> SimulationR
         scenario = load_scenario(scenario)
     if controller == "none":
         return simulate_open_loop(scenario)
-    ctrl, cparams = controller_params(scenario, controller)
+    ctrl, cparams = controller_params(scenario, controller, params)
+    controller = getattr(ctrl, "name", controller)
+    rparams = scenario.reference_params()
     spec = closed_loop_spec(scenario)
     p = scenario.plant_params()
     x0 = scenario.initial_state()
@@ -121,7 +183,7 @@ def simulate(scenario: Scenario | str, controller: str = "cafhc") -> SimulationR
     sensor, sparams = sensor_of(scenario.spec.measurement, spec.dt_sample)
     s0 = None if sensor is None else sensor.init(sparams, meas0)
     carry, recs = run_loop(p, x0, ctrl, cparams, _controller_init(ctrl, cparams, meas0), spec, sensor=sensor,
-                           sparams=sparams, s0=s0)
+                           sparams=sparams, s0=s0, rparams=rparams)
     t, meas, _u, info, ok = recs
     status = Status(int(carry.status))
     t_fail = None if status == Status.COMPLETED else float(carry.t_fail)
@@ -131,7 +193,7 @@ def simulate(scenario: Scenario | str, controller: str = "cafhc") -> SimulationR
              "sample_rate_hz": scenario.spec.controller.sample_rate,
              "deflection_limit_deg": float(np.degrees(np.max(np.asarray(p.vehicle.actuators.position_limit)))),
              "deflection_limits_deg": [float(v) for v in np.degrees(np.asarray(p.vehicle.actuators.position_limit))],
-             "n_regularised_inverse": int(carry.c.n_regularised)}
+             "n_regularised_inverse": int(getattr(carry.c, "n_regularised", 0))}
     if t_fail is not None:
         attrs["t_fail_s"] = t_fail
     ds = flight_dataset(np.asarray(t), meas, ok, attrs)
@@ -142,18 +204,7 @@ def simulate(scenario: Scenario | str, controller: str = "cafhc") -> SimulationR
                      {"units": "deg", "long_name": "attitude command"})
     ds["error"] = (("time", "channel"), np.asarray(info["error"])[keep] * R2D,
                    {"units": "deg", "long_name": "tracking error, command - attitude"})
-    ds["tau"] = (("time",), np.asarray(info["tau"])[keep], {"units": "1", "long_name": "blend weight tau, eq. (62)"})
     ds["deflection_command"] = (("time", "surface"), np.asarray(_u.deflection_command)[keep] * R2D,
                                 {"units": "deg", "long_name": "commanded deflection"})
-    for key, long_name in (("u_T", "tracking controller's deflection u_T, eq. (25)"),
-                           ("u_H", "stabilisation controller's deflection u_H, eq. (49)")):
-        ds[key] = (("time", "surface"), np.asarray(info[key])[keep] * R2D, {"units": "deg", "long_name": long_name})
-    ds["eps_F_norm"] = (("time",), np.linalg.norm(np.asarray(info["eps_F"])[keep], axis=-1) * R2D,
-                        {"units": "deg/s", "long_name": "norm of the identification error eps_F, eq. (34)"})
-    for key, long_name in (("theta_f_norm", "norm of the fuzzy parameters theta_f"),
-                           ("theta_g_norm", "norm of the fuzzy parameters theta_g"),
-                           ("m_f_norm", "norm of the boundary estimates m_f"),
-                           ("m_g_norm", "norm of the boundary estimates m_g"),
-                           ("xi_max", "largest fuzzy basis function, eq. (23)")):
-        ds[key] = (("time",), np.asarray(info[key])[keep], {"units": "1", "long_name": long_name})
+    record_diagnostics(ds, info, keep, getattr(ctrl, "DIAGNOSTICS", {}))
     return SimulationResult(dataset=ds, status=status, t_fail=t_fail, scenario=scenario.name, controller=controller)
