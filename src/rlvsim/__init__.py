@@ -11,10 +11,24 @@ jax.config.update("jax_enable_x64", True)
 
 __version__ = "0.1.0"
 
+from rlvsim._pytree import pytree_dataclass, static_field  # noqa: E402  (for users' controllers)
 
-def simulate(scenario, controller: str = "cafhc"):
+
+def simulate(scenario, controller: str = "cafhc", params=None):
     """Fly a scenario (a path, a shipped name or a loaded ``Scenario``) with a controller
-    (``cafhc``, ``afhc``, ``none``); returns a ``SimulationResult``."""
+    (a registered name such as ``cafhc``, ``afhc``; ``path/to/file.py:ClassName``; or
+    ``none``); ``params``: the controller's parameters (dict or TOML file) instead of the
+    scenario's ``[controllers.<name>]``. Returns a ``SimulationResult``."""
     from rlvsim.sim.run import simulate as _simulate
 
-    return _simulate(scenario, controller)
+    return _simulate(scenario, controller, params)
+
+
+def compare(scenarios, controllers, out=None, progress=None):
+    """Fly every scenario with every controller; return the standard metrics as a pandas
+    DataFrame (one row per scenario, controller and channel). With ``out``, also write the
+    runs, ``metrics.csv``/``metrics.md``, overlay figures and ``report.html`` there
+    (``rlvsim.analysis.compare``)."""
+    from rlvsim.analysis.compare import compare as _compare
+
+    return _compare(scenarios, controllers, out=out, progress=progress).metrics

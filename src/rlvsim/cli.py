@@ -130,6 +130,60 @@ def _summary_table(table, title: str) -> Table:
     return t
 
 
+@app.command("compare")
+def compare_command(
+    scenarios: list[str] = typer.Argument(..., help="Scenarios: shipped names or TOML paths."),
+    controllers: str = typer.Option("cafhc,afhc", "--controllers", "-c",
+                                    help="Comma-separated controllers: registered names or path/to/file.py:ClassName."),
+    out: Path = typer.Option(Path("results/compare"), "--out", "-o", help="Output folder."),
+    t_start: float = typer.Option(2.0, "--t-start", help="Start of the metrics window (s)."),
+):
+    """Fly every scenario with every controller; standard metrics, overlay figures, report."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from rlvsim.analysis.compare import compare
+
+    names = [c.strip() for c in controllers.split(",") if c.strip()]
+    if not names:
+        _fail("--controllers: give one or more controllers, comma-separated")
+    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                  TimeElapsedColumn(), console=console, transient=True) as progress:
+        task = progress.add_task("simulating", total=len(scenarios) * len(names) + 1)
+        started = []
+
+        def step(label: str):
+            if started:
+                progress.advance(task)
+            started.append(label)
+            progress.update(task, description=label)
+
+        try:
+            done = compare(scenarios, names, out=out, t_start=t_start, progress=step)
+        except InputError as exc:
+            _fail(str(exc))
+        progress.advance(task)
+    from rich import box
+
+    m = done.metrics
+    cols = (("controller", "ctrl"), ("channel", "ch"), ("iae", "IAE"), ("max_abs_error", "max"),
+            ("rms_error", "rms"), ("settling_time", "t_s"), ("overshoot", "OS%"), ("total_variation", "TV"),
+            ("time_at_limit", "t_lim"))
+    for scenario in dict.fromkeys(m["scenario"]):
+        table = Table(title=f"{scenario}: errors (deg, deg s) after {t_start:g} s, settling (s), overshoot (%), "
+                            "commanded-deflection variation (deg), time at limit (s)",
+                      title_justify="left", box=box.SIMPLE, padding=(0, 1))
+        for key, head in cols:
+            table.add_column(head, justify="left" if key in ("controller", "channel") else "right", no_wrap=True)
+        for r in m[m["scenario"] == scenario].itertuples(index=False):
+            row = []
+            for key, _ in cols:
+                v = getattr(r, key)
+                row.append(v if isinstance(v, str) else ("n/a" if not np.isfinite(v) else f"{v:.3g}"))
+            table.add_row(*row)
+        console.print(table)
+    console.print(f"wrote {len(done.files)} files (runs, metrics.csv, metrics.md, figures, report.html) in {out}")
+
+
 @app.command("list")
 def list_command():
     """List the shipped vehicles and scenarios."""

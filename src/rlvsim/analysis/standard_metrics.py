@@ -37,6 +37,8 @@ import numpy as np
 
 from rlvsim.analysis.metrics import CHANNEL_SURFACE, deflection_limit_deg, status_name, values_deg
 
+SURFACE_ORDER = ("aileron", "elevator", "rudder")
+
 #: Default settling band: 2 % of the step size.
 DEFAULT_BAND = 0.02
 #: Default minimum dwell in the band, as a fraction of ``t_end - step_time``.
@@ -340,8 +342,7 @@ def standard_metrics(ds, t_start: float = 2.0, t_end: float | None = None, steps
     cmd = values_deg(ds["deflection_command"])
     channels = [str(c) for c in ds["error"]["channel"].values]
     surfaces = [str(s) for s in ds["deflection_command"]["surface"].values]
-    pos_limit = deflection_limit_deg(ds) if position_limit_deg is None else float(position_limit_deg)
-    rate_limit = rate_limit_deg_s if rate_limit_deg_s is not None else ds.attrs.get("deflection_rate_limit_deg_s")
+    rate_limits = ds.attrs.get("deflection_rate_limits_deg_s")
     b = float(t[-1]) if t_end is None else float(t_end)
     steps = steps or {}
     rows = []
@@ -350,6 +351,16 @@ def standard_metrics(ds, t_start: float = 2.0, t_end: float | None = None, steps
         if surface not in surfaces:
             raise ValueError(f"no commanded deflection of surface {surface!r} paired with channel {channel!r}")
         e, u = err[:, ci], cmd[:, surfaces.index(surface)]
+        # the paired surface's own limits where the run gives them per surface
+        pos_limit = deflection_limit_deg(ds, surface) if position_limit_deg is None else float(position_limit_deg)
+        if rate_limit_deg_s is not None:
+            rate_limit = rate_limit_deg_s
+        elif rate_limits is not None and surface in SURFACE_ORDER:
+            rate_limit = float(np.atleast_1d(rate_limits)[SURFACE_ORDER.index(surface)])
+        else:
+            rate_limit = ds.attrs.get("deflection_rate_limit_deg_s")
+        if rate_limit is not None and not np.isfinite(rate_limit):
+            rate_limit = None
         reasons = []
         er = window_reason(t, e, t_start, b)
         if er:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import importlib
 import importlib.util
 import pkgutil
+import sys
 from functools import lru_cache
 from importlib.metadata import entry_points
 from pathlib import Path
@@ -74,9 +75,11 @@ def _from_file(spec: str) -> type:
     mod_name = f"rlvsim_user_controller_{abs(hash(str(path.resolve())))}"
     module_spec = importlib.util.spec_from_file_location(mod_name, path)
     module = importlib.util.module_from_spec(module_spec)
+    sys.modules[mod_name] = module  # dataclasses and pickling look the module up by name
     try:
         module_spec.loader.exec_module(module)
     except Exception as exc:
+        sys.modules.pop(mod_name, None)
         raise InputError(f"--controller: {path_text}: the file could not be imported: "
                          f"{type(exc).__name__}: {exc}") from None
     cls = getattr(module, cls_name, None)

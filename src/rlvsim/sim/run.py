@@ -193,6 +193,7 @@ def simulate(scenario: Scenario | str, controller: str = "cafhc", params=None) -
              "sample_rate_hz": scenario.spec.controller.sample_rate,
              "deflection_limit_deg": float(np.degrees(np.max(np.asarray(p.vehicle.actuators.position_limit)))),
              "deflection_limits_deg": [float(v) for v in np.degrees(np.asarray(p.vehicle.actuators.position_limit))],
+             "deflection_rate_limits_deg_s": [float(v) for v in np.degrees(np.asarray(p.vehicle.actuators.rate_limit))],
              "n_regularised_inverse": int(getattr(carry.c, "n_regularised", 0))}
     if t_fail is not None:
         attrs["t_fail_s"] = t_fail

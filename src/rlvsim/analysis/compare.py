@@ -1,0 +1,162 @@
+"""``rlvsim compare``: any controllers on the same scenarios, with the standard metrics.
+
+Every scenario is flown with every controller (registered names, or
+``path/to/file.py:ClassName``). Written to ``out``:
+
+* one NetCDF per (scenario, controller): ``<scenario>_<controller>.nc``;
+* ``metrics.csv`` and ``metrics.md``: one row per scenario, controller and channel with
+  the columns of :data:`COLUMNS` (definitions, units and NaN rules: docs/metrics.md);
+* overlay figures per scenario: attitude, error and deflections of every controller;
+* ``report.html``, self-contained.
+
+Step metrics (settling time, overshoot) apply to a channel whose ``[reference]`` is an
+offset plus one step or one doublet (of the doublet, its last jump back to the
+offset); elsewhere they are NaN with the reason ``not a step reference``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+
+#: metrics.csv columns (units: docs/metrics.md) and the standard_metrics column each comes from
+COLUMN_SOURCE = {
+    "iae": "iae_deg_s", "ise": "ise_deg2_s", "itae": "itae_deg_s2", "settling_time": "settling_time_s",
+    "overshoot": "overshoot_percent", "effort": "control_effort_deg2_s", "total_variation": "total_variation_deg",
+    "max_abs_error": "max_abs_error_deg", "rms_error": "rms_error_deg", "time_at_limit": "time_at_position_limit_s",
+    "time_at_rate_limit": "time_at_rate_limit_s",
+}
+COLUMNS = ["scenario", "controller", "channel", "status", *COLUMN_SOURCE, "reason"]
+UNITS = {"iae": "deg s", "ise": "deg^2 s", "itae": "deg s^2", "settling_time": "s", "overshoot": "%",
+         "effort": "deg^2 s", "total_variation": "deg", "max_abs_error": "deg", "rms_error": "deg",
+         "time_at_limit": "s", "time_at_rate_limit": "s"}
+NOT_A_STEP = "not a step reference"
+
+
+@dataclasses.dataclass(frozen=True)
+class Comparison:
+    """What :func:`compare` returns: the metrics, the runs and the files written."""
+
+    metrics: "object"  # pandas.DataFrame
+    runs: dict
+    files: tuple[Path, ...] = ()
+
+
+def step_specs(scenario) -> dict:
+    """channel -> ``StepSpec`` (deg) for the channels whose reference is an offset plus one
+    step or one doublet."""
+    from rlvsim.analysis.standard_metrics import StepSpec
+
+    ref = scenario.spec.reference
+    if ref is None:
+        return {}
+    out = {}
+    for channel in ("roll", "pitch", "yaw"):
+        c = getattr(ref, channel)
+        kinds = {k: list(getattr(c, k) or ()) for k in ("sine", "step", "doublet", "ramp", "table")}
+        n = sum(len(v) for v in kinds.values())
+        off = math.degrees(c.offset)
+        if n == 1 and kinds["step"]:
+            s = kinds["step"][0]
+            out[channel] = StepSpec(time=s.time, initial=off, final=off + math.degrees(s.amplitude))
+        elif n == 1 and kinds["doublet"]:
+            d = kinds["doublet"][0]
+            out[channel] = StepSpec(time=d.time + 2 * d.duration, initial=off - math.degrees(d.amplitude), final=off)
+    return out
+
+
+def metrics_of(ds, scenario, t_start: float = 2.0):
+    """The :data:`COLUMNS` rows of one run (a pandas DataFrame)."""
+    from rlvsim.analysis.standard_metrics import standard_metrics
+
+    steps = step_specs(scenario)
+    # step metrics are measured from the step time: the window starts at the earliest step
+    table = standard_metrics(ds, t_start=t_start, steps=steps)
+    out = table.rename(columns={v: k for k, v in COLUMN_SOURCE.items()}).rename(columns={"case": "scenario"})
+    reasons = []
+    for ch, why in zip(out["channel"], out["reason"]):
+        parts = [why] if why else []
+        if ch not in steps:
+            parts.append(f"settling_time, overshoot: {NOT_A_STEP}")
+        reasons.append("; ".join(parts))
+    out["reason"] = reasons
+    return out[COLUMNS]
+
+
+def compare(scenarios: Sequence, controllers: Sequence[str], out=None, t_start: float = 2.0,
+            progress: Callable[[str], None] | None = None, params: dict | None = None) -> Comparison:
+    """Fly each scenario (shipped name, path or ``Scenario``) with each controller.
+
+    ``params``: controller -> its parameters (dict or TOML path), instead of the scenarios'
+    ``[controllers.<name>]``. ``progress(label)`` is called before each run. With ``out``,
+    writes the files listed in the module docstring. Returns a :class:`Comparison`."""
+    import pandas as pd
+
+    from rlvsim.config import InputError
+    from rlvsim.scenario import Scenario, load_scenario
+    from rlvsim.sim.run import simulate
+
+    loaded = [s if isinstance(s, Scenario) else load_scenario(s) for s in scenarios]
+    for sc in loaded:
+        if not sc.has_reference:
+            raise InputError(f"{sc.source}: the scenario has no attitude reference ([reference] or [command.*]); "
+                             "compare flies closed loops")
+    runs: dict[str, dict] = {}
+    frames, files = [], []
+    out = Path(out) if out is not None else None
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+    for sc in loaded:
+        runs[sc.name] = {}
+        for ctrl in controllers:
+            if progress:
+                progress(f"{sc.name} with {ctrl}")
+            result = simulate(sc, ctrl, (params or {}).get(ctrl))
+            runs[sc.name][result.controller] = result.dataset
+            frames.append(metrics_of(result.dataset, sc, t_start))
+            if out is not None:
+                files.append(result.to_netcdf(out / f"{sc.name}_{result.controller}.nc"))
+    metrics = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=COLUMNS)
+    if out is not None:
+        if progress:
+            progress("figures and report")
+        files += write_outputs(metrics, runs, out)
+    return Comparison(metrics=metrics, runs=runs, files=tuple(files))
+
+
+def _markdown(metrics) -> str:
+    from rlvsim.analysis.metrics import format_value
+
+    head = [f"{c} ({UNITS[c]})" if c in UNITS else c for c in COLUMNS]
+    lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
+    for row in metrics[COLUMNS].itertuples(index=False):
+        lines.append("| " + " | ".join(format_value(v).replace("|", "\\|") for v in row) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def write_outputs(metrics, runs: dict, out: Path) -> list[Path]:
+    """metrics.csv/.md, the overlay figures and report.html in ``out``."""
+    from rlvsim.analysis.plots import DPI, figure_attitude, figure_deflection, figure_error
+    from rlvsim.analysis.report import write_report
+
+    csv_path, md_path = out / "metrics.csv", out / "metrics.md"
+    metrics[COLUMNS].to_csv(csv_path, index=False)
+    md_path.write_text(_markdown(metrics), encoding="utf-8")
+    figures = []
+    for scenario, by_ctrl in runs.items():
+        for kind, build in (("attitude", figure_attitude), ("error", figure_error), ("deflection", figure_deflection)):
+            fig = build(by_ctrl, scenario)
+            path = out / f"{scenario}_{kind}.png"
+            fig.savefig(path, dpi=DPI)
+            figures.append(path)
+    shown = metrics[COLUMNS].rename(columns={c: f"{c} ({UNITS[c]})" for c in UNITS})
+    notes = ("Every scenario flown with every controller; metrics per channel over t >= the window start "
+             "(docs/metrics.md). Deflection metrics are judged on the commanded deflection, before the "
+             "actuator's limiter. NaN where a metric does not apply; the `reason` column says why.")
+    report = write_report(out, figures, shown, notes_md=notes, title="rlvsim compare: "
+                          + ", ".join(sorted({c for r in runs.values() for c in r})))
+    return [csv_path, md_path, *figures, report]
