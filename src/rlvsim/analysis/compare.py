@@ -102,6 +102,9 @@ def compare(scenarios: Sequence, controllers: Sequence[str], out=None, t_start: 
 
     loaded = [s if isinstance(s, Scenario) else load_scenario(s) for s in scenarios]
     for sc in loaded:
+        if not 0.0 <= t_start < sc.spec.simulation.duration:
+            raise InputError(f"{sc.source}: --t-start: the metrics window must start inside the run "
+                             f"(0 <= t_start < {sc.spec.simulation.duration:g} s), got {t_start:g} s")
         if not sc.has_reference:
             raise InputError(f"{sc.source}: the scenario has no attitude reference ([reference] or [command.*]); "
                              "compare flies closed loops")
