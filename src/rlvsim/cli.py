@@ -192,6 +192,10 @@ def list_command():
 
     console.print("[bold]vehicles:[/] " + ", ".join(available_vehicles()))
     console.print("[bold]scenarios:[/] " + ", ".join(shipped_scenarios()))
+    from rlvsim.control.registry import controller_names
+
+    console.print("[bold]controllers:[/] " + ", ".join(controller_names())
+                  + " (or path/to/file.py:ClassName)")
     console.print("[bold]NESC check cases:[/] nesc_case_01 .. nesc_case_10 (`rlvsim verify nesc`)")
     from rlvsim.campaign.spec import shipped_campaigns
 
