@@ -1,0 +1,366 @@
+"""Trim: the controls and attitude that zero chosen derivatives of the flight state.
+
+A trim point is a steady flight condition: airspeed ``V``, altitude ``h``, flight-path
+angle ``gamma``, heading ``chi`` and turn rate ``chi_dot`` (the rate at which the
+air-relative velocity turns about the local vertical; 0: straight flight). The attitude
+is set by the wind-axis angles: ``C_BN = C_BW(alpha, beta) C_WN(mu, gamma, chi)``
+(``C_WN`` the 3-2-1 rotation of yaw ``chi``, pitch ``gamma``, roll ``mu``, the bank), and
+the body rates are those of a frame that turns at ``chi_dot`` about the local down axis
+(``omega_BN_B = chi_dot C_BN e_z``), plus the rotation of N relative to I on round Earths.
+
+The residual is a subset of the derivatives of the flight state (``rlvsim.sim.flight``),
+computed from the plant's own equations (``rigid_body.evaluate``); the unknowns are a
+subset of ``alpha, bank, gamma`` and the controls. Modes (docs/trim.md):
+
+``moments``  zero ``p_dot, q_dot, r_dot``; unknowns aileron, elevator, rudder; alpha, beta,
+             bank fixed. The force equations are left free and reported (for the paper's
+             RLV: it decelerates and its flight path bends; the attitude is balanced).
+``forces``   also zero ``alpha_dot, beta_dot`` (the force balance normal to the velocity);
+             unknowns alpha, bank and the controls; beta fixed (0: a coordinated turn);
+             the along-track acceleration ``V_dot`` is free and reported (a glider
+             without thrust cannot hold its speed in level flight).
+``full``     also zero ``V_dot``; the extra unknown is the throttle of a vehicle that has
+             one, or else the flight-path angle (a steady glide, ``gamma`` free).
+
+Solved with ``scipy.optimize.least_squares`` (trust-region reflective, bounds from the
+actuators' position limits) on a jitted residual with its forward-mode JAX Jacobian.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from rlvsim import linalg3 as la
+from rlvsim.dynamics.rigid_body import PlantInput, PlantParams, PlantState, evaluate, local_frame, plant_input, \
+    transport_rate_N
+from rlvsim.dynamics.rotations import dcm_from_euler, euler_from_dcm
+from rlvsim.environment import atmosphere as atm
+from rlvsim.environment.earth import omega_EI_I
+from rlvsim.sim.flight import FLIGHT_STATE, SURFACES, derivative_name, derivative_unit, flight_rates, \
+    plant_state_from_flight
+
+TRIM_MODES = ("moments", "forces", "full")
+#: the candidate unknowns of a trim, in the order of the solver's full parameter vector
+VARIABLES = ("alpha", "beta", "bank", "gamma") + SURFACES
+_ZEROED = {
+    "moments": ("p", "q", "r"),
+    "forces": ("alpha", "beta", "p", "q", "r"),
+    "full": ("V", "alpha", "beta", "p", "q", "r"),
+}
+#: bounds of the attitude unknowns (rad); the controls' bounds are the actuators' limits
+_ANGLE_BOUND = math.radians(85.0)
+
+
+class TrimError(ValueError):
+    """No trim: the message names the mode, the condition, what failed and what is allowed."""
+
+
+@dataclass(frozen=True)
+class TrimPoint:
+    """A trimmed flight condition (SI, radians; ``to_dict`` gives degrees).
+
+    ``controls``: the surfaces' positions by name (rad; a throttle, 0..1, where the vehicle
+    has one). ``residual``: the zeroed derivatives at the solution (SI: rad/s2 for the
+    rate derivatives, rad/s for alpha_dot and beta_dot, m/s2 for V_dot).
+    ``derivatives``: every derivative of the flight state at the solution, the free ones
+    included (``V_dot`` of a moments or forces trim: the along-track acceleration).
+    ``state``, ``input``: the plant's state and input at trim (``rigid_body.evaluate``).
+    """
+
+    scenario: str
+    mode: str
+    altitude: float
+    airspeed: float
+    mach: float
+    dynamic_pressure: float
+    alpha: float
+    beta: float
+    bank: float
+    roll: float
+    pitch: float
+    yaw: float
+    gamma: float
+    heading: float
+    turn_rate: float
+    latitude: float
+    longitude: float
+    body_rates: tuple[float, float, float]
+    controls: dict[str, float]
+    unknowns: tuple[str, ...]
+    residual: dict[str, float]
+    derivatives: dict[str, float]
+    state: PlantState
+    input: PlantInput
+    success: bool
+    iterations: int
+    function_evaluations: int
+    tolerance: float
+    perturbed: bool
+    message: str = ""
+
+    @property
+    def flight_state(self) -> dict[str, float]:
+        """The flight state (``rlvsim.sim.flight.FLIGHT_STATE``) at trim, by name (SI)."""
+        p, q, r = self.body_rates
+        return {"V": self.airspeed, "alpha": self.alpha, "beta": self.beta, "p": p, "q": q, "r": r,
+                "phi": self.roll, "theta": self.pitch, "psi": self.yaw, "h": self.altitude}
+
+    def to_scenario_initial(self) -> dict:
+        """The ``[initial]`` section (TOML values with units) that starts a run at this trim."""
+        deg = math.degrees
+        return {
+            "latitude": {"value": deg(self.latitude), "unit": "deg"},
+            "longitude": {"value": deg(self.longitude), "unit": "deg"},
+            "altitude": {"value": self.altitude, "unit": "m"},
+            "roll": {"value": deg(self.roll), "unit": "deg"},
+            "pitch": {"value": deg(self.pitch), "unit": "deg"},
+            "yaw": {"value": deg(self.yaw), "unit": "deg"},
+            "airspeed": {"value": self.airspeed, "unit": "m/s"},
+            "alpha": {"value": deg(self.alpha), "unit": "deg"},
+            "beta": {"value": deg(self.beta), "unit": "deg"},
+            "body_rates": {"value": [deg(w) for w in self.body_rates], "unit": "deg/s"},
+            "body_rates_relative_to": "inertial",
+            "deflections": {"value": [deg(self.controls[s]) for s in SURFACES], "unit": "deg"},
+        }
+
+    def to_dict(self) -> dict:
+        """Plain values for JSON: angles in degrees, rates in deg/s, the residual in SI."""
+        deg = math.degrees
+        return {
+            "scenario": self.scenario, "mode": self.mode, "success": self.success,
+            "altitude_m": self.altitude, "airspeed_m_s": self.airspeed, "mach": self.mach,
+            "dynamic_pressure_Pa": self.dynamic_pressure,
+            **{f"{k}_deg": deg(getattr(self, k)) for k in ("alpha", "beta", "bank", "roll", "pitch", "yaw",
+                                                          "gamma", "heading", "latitude", "longitude")},
+            "turn_rate_deg_s": deg(self.turn_rate),
+            "body_rates_deg_s": [deg(w) for w in self.body_rates],
+            "controls_deg": {k: deg(v) for k, v in self.controls.items() if k in SURFACES},
+            "unknowns": list(self.unknowns),
+            "residual_SI": dict(self.residual),
+            "derivatives_SI": dict(self.derivatives),
+            "units_SI": {derivative_name(n): derivative_unit(n) for n in FLIGHT_STATE},
+            "iterations": self.iterations, "function_evaluations": self.function_evaluations,
+            "tolerance": self.tolerance, "perturbed": self.perturbed,
+        }
+
+
+# ----------------------------------------------------------------------------- the condition
+
+def _C_WB(alpha, beta):
+    """Wind axes from body axes (as in ``rigid_body.evaluate``)."""
+    ca, sa, cb, sb = jnp.cos(alpha), jnp.sin(alpha), jnp.cos(beta), jnp.sin(beta)
+    return jnp.array([[ca * cb, sb, sa * cb], [-ca * sb, cb, -sa * sb], [-sa, 0.0, ca]])
+
+
+def condition_flight_state(v, c, p: PlantParams):
+    """Flight state and deflections of trim variables ``v`` (``VARIABLES`` order) and the
+    condition ``c = [h, V, chi, chi_dot, latitude, longitude]``."""
+    alpha, beta, mu, gamma = v[0], v[1], v[2], v[3]
+    deflection = v[4:7]
+    h, V, chi, chi_dot, lat, lon = c[0], c[1], c[2], c[3], c[4], c[5]
+    C_BN = la.mm(_C_WB(alpha, beta).T, dcm_from_euler(mu, gamma, chi))
+    roll, pitch, yaw = euler_from_dcm(C_BN)
+    zero = jnp.zeros(())
+    s0 = jnp.stack([V, alpha, beta, zero, zero, zero, roll, pitch, yaw, h])
+    x0 = plant_state_from_flight(p, s0, lat, lon, deflection)
+    glat, _, alt, _, C_NI = local_frame(p.earth, 0.0, x0.position_I)
+    w_EI_I = omega_EI_I(p.earth)
+    v_ned = la.mv(C_NI, x0.velocity_I - la.cross(w_EI_I, x0.position_I))
+    w_NI_N = la.mv(C_NI, w_EI_I) + transport_rate_N(p.earth, glat, alt, v_ned)
+    omega = la.mv(C_BN, w_NI_N + jnp.stack([zero, zero, chi_dot]))
+    return s0.at[3:6].set(omega), deflection
+
+
+def _point(v, c, p):
+    s, deflection = condition_flight_state(v, c, p)
+    sdot, _, out = flight_rates(s, deflection, p, c[4], c[5])
+    return s, deflection, sdot, out
+
+
+@jax.jit
+def _evaluate_point(v, c, p):
+    """Flight state, its derivative, the derivative's Jacobian with respect to all trim
+    variables ``v``, the plant state and the outputs: one compiled program for every mode
+    (the mode picks rows and columns of the Jacobian)."""
+    def sdot_of(vv):
+        return _point(vv, c, p)[2]
+    s, deflection, sdot, out = _point(v, c, p)
+    x = plant_state_from_flight(p, s, c[4], c[5], deflection)
+    return s, sdot, jax.jacfwd(sdot_of)(v), x, out
+
+
+class _Memo:
+    """Residual and Jacobian of one evaluation, for scipy's separate ``fun`` and ``jac``."""
+
+    def __init__(self, v0, c, p, free, zeroed):
+        self.v0, self.c, self.p = np.asarray(v0, dtype=float), jnp.asarray(c), p
+        self.free, self.zeroed = list(free), list(zeroed)
+        self.z = None
+
+    def _eval(self, z):
+        if self.z is None or not np.array_equal(z, self.z):
+            v = self.v0.copy()
+            v[self.free] = z
+            _, sdot, J, _, _ = _evaluate_point(jnp.asarray(v), self.c, self.p)
+            self.z = np.array(z)
+            self.r = np.asarray(sdot)[self.zeroed]
+            self.J = np.asarray(J)[np.ix_(self.zeroed, self.free)]
+
+    def fun(self, z):
+        self._eval(z)
+        return self.r
+
+    def jac(self, z):
+        self._eval(z)
+        return self.J
+
+
+# ----------------------------------------------------------------------------- trim
+
+def _has_throttle(vehicle) -> bool:
+    """Whether the vehicle has a throttle (a future vehicle with thrust adds one, and with
+    it the unknown ``throttle`` in 0..1 and its ``PlantInput`` field); the paper's RLV has none."""
+    return getattr(vehicle, "throttle", None) is not None
+
+
+def _scenario_defaults(scenario, p: PlantParams):
+    x0 = scenario.initial_state()
+    out = evaluate(0.0, x0, plant_input(), p)[1]
+    i = scenario.spec.initial
+    return {"altitude": float(out.altitude), "airspeed": float(out.true_airspeed), "alpha": float(out.alpha),
+            "beta": float(out.beta), "heading": float(out.heading), "latitude": i.latitude,
+            "longitude": i.longitude, "gravity": float(out.gravity)}
+
+
+def trim(scenario, *, mode: str = "moments", altitude: float | None = None, airspeed: float | None = None,
+         mach: float | None = None, gamma: float | None = None, turn_rate: float = 0.0,
+         alpha: float | None = None, beta: float | None = None, bank: float | None = None,
+         heading: float | None = None, perturbed: bool = False, tol: float = 1e-8,
+         max_iterations: int = 100) -> TrimPoint:
+    """Trim ``scenario`` (a loaded ``Scenario``, a shipped name or a TOML path) at a
+    steady wings-level flight or steady turn (SI, radians).
+
+    The condition defaults to the scenario's initial one: ``altitude``, ``airspeed`` (or
+    ``mach``), ``heading`` of the velocity, ``alpha`` and ``beta``. ``gamma`` (flight-path
+    angle, default None: level, 0, except in mode ``full`` on a vehicle without throttle,
+    where it is the unknown of a steady glide), ``turn_rate`` (rad/s, positive to the right).
+    ``alpha`` and ``bank`` are fixed in mode ``moments`` (bank default 0, or in a turn the
+    coordinated bank ``atan(V turn_rate cos(gamma) / g)``) and the initial guesses in modes
+    ``forces`` and ``full``. ``perturbed``: trim the scenario's perturbed plant (its
+    ``[plant]``, ``[perturbation]`` and ``[disturbance]`` at t = 0) instead of the nominal
+    vehicle. ``tol``: the largest absolute residual accepted, per component, in SI.
+
+    Raises ``TrimError`` when no trim exists within the limits (a residual above ``tol``,
+    or an unknown at its bound) and ``InputError`` for a bad argument.
+    """
+    from rlvsim.config import InputError
+    from rlvsim.scenario import Scenario, load_scenario
+
+    if not isinstance(scenario, Scenario):
+        scenario = load_scenario(scenario)
+    if mode not in TRIM_MODES:
+        raise InputError(f"trim: mode {mode!r} is not a trim mode; allowed: {', '.join(TRIM_MODES)}")
+    if airspeed is not None and mach is not None:
+        raise InputError("trim: give airspeed or mach, not both")
+    for name, value in (("airspeed", airspeed), ("mach", mach)):
+        if value is not None and not value > 0:
+            raise InputError(f"trim: {name} must be > 0, got {value!r}")
+    if altitude is not None and not atm.ALTITUDE_MIN_M <= altitude <= atm.ALTITUDE_MAX_M:
+        raise InputError(f"trim: altitude {altitude!r} m is outside the atmosphere model; allowed: "
+                         f"{atm.ALTITUDE_MIN_M:g} to {atm.ALTITUDE_MAX_M:g} m")
+    for name, value in (("gamma", gamma), ("bank", bank), ("alpha", alpha)):
+        if value is not None and not abs(value) < _ANGLE_BOUND:
+            raise InputError(f"trim: {name} {math.degrees(value):g} deg is out of range; allowed: |{name}| < "
+                             f"{math.degrees(_ANGLE_BOUND):g} deg")
+    p = scenario.plant_params(perturbed=perturbed)
+    vehicle = p.vehicle
+    limits = np.asarray(vehicle.actuators.position_limit, dtype=float)
+    if not np.all(limits > 0):
+        raise TrimError(f"trim of {scenario.name}: the vehicle has no control surfaces to trim with "
+                        "(its file has no [actuators])")
+    d = _scenario_defaults(scenario, p)
+    h = d["altitude"] if altitude is None else float(altitude)
+    if mach is not None:
+        V = float(mach) * float(atm.us76(h).speed_of_sound_m_s)
+    else:
+        V = d["airspeed"] if airspeed is None else float(airspeed)
+    if not V > 0:
+        raise InputError(f"trim of {scenario.name}: the scenario's initial airspeed is 0; give airspeed or mach")
+    chi = d["heading"] if heading is None else float(heading)
+
+    free_gamma = False
+    if mode == "full" and not _has_throttle(vehicle):
+        if gamma is not None:
+            raise TrimError(f"trim of {scenario.name}, mode 'full': the vehicle has no throttle, so V_dot = 0 needs "
+                            f"the flight-path angle free (a steady glide), but gamma is fixed at "
+                            f"{math.degrees(gamma):g} deg; allowed: gamma free (None, `--gamma free`), or mode "
+                            "'forces' (V_dot left free and reported)")
+        free_gamma = True
+    gam = 0.0 if gamma is None else float(gamma)
+    g_local = d["gravity"]
+    if bank is None:
+        bank = math.atan(V * turn_rate * math.cos(gam) / g_local) if turn_rate else 0.0
+    a0 = d["alpha"] if alpha is None else float(alpha)
+    b0 = d["beta"] if beta is None else float(beta)
+    v0 = np.array([a0, b0, float(bank), gam, 0.0, 0.0, 0.0])
+
+    free_names = list(SURFACES) if mode == "moments" else ["alpha", "bank"] + (["gamma"] if free_gamma else []) \
+        + list(SURFACES)
+    free = tuple(VARIABLES.index(n) for n in free_names)
+    zeroed_names = _ZEROED[mode]
+    zeroed = tuple(FLIGHT_STATE.index(n) for n in zeroed_names)
+    lower = np.array([-_ANGLE_BOUND] * 4 + list(-limits))
+    upper = -lower
+    lb, ub = lower[list(free)], upper[list(free)]
+    z0 = np.clip(v0[list(free)], lb + 1e-6 * (ub - lb), ub - 1e-6 * (ub - lb))
+    c = np.array([h, V, chi, float(turn_rate), d["latitude"], d["longitude"]])
+
+    from scipy.optimize import least_squares
+
+    memo = _Memo(v0, c, p, free, zeroed)
+    sol = least_squares(memo.fun, z0, jac=memo.jac, bounds=(lb, ub), method="trf", x_scale="jac",
+                        ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=max_iterations)
+    v = v0.copy()
+    v[list(free)] = sol.x
+    s, sdot, _, x, out = _evaluate_point(jnp.asarray(v), jnp.asarray(c), p)
+    s, sdot = np.asarray(s), np.asarray(sdot)
+    derivatives = {derivative_name(n): float(sdot[k]) for k, n in enumerate(FLIGHT_STATE)}
+    residual = {derivative_name(n): derivatives[derivative_name(n)] for n in zeroed_names}
+    controls = {name: float(v[VARIABLES.index(name)]) for name in SURFACES}
+    point = TrimPoint(
+        scenario=scenario.name, mode=mode, altitude=h, airspeed=V, mach=float(out.mach),
+        dynamic_pressure=float(out.dynamic_pressure), alpha=float(v[0]), beta=float(v[1]), bank=float(v[2]),
+        roll=float(s[6]), pitch=float(s[7]), yaw=float(s[8]), gamma=float(v[3]), heading=chi,
+        turn_rate=float(turn_rate), latitude=float(d["latitude"]), longitude=float(d["longitude"]),
+        body_rates=(float(s[3]), float(s[4]), float(s[5])), controls=controls, unknowns=tuple(free_names),
+        residual=residual, derivatives=derivatives, state=x,
+        input=plant_input(deflection_command=jnp.asarray([controls[n] for n in SURFACES])),
+        success=False, iterations=int(sol.njev if sol.njev is not None else sol.nfev),
+        function_evaluations=int(sol.nfev), tolerance=tol, perturbed=perturbed)
+
+    problems = []
+    bad = {k: r for k, r in residual.items() if not abs(r) <= tol}
+    if bad:
+        problems.append("residual above the tolerance " + f"{tol:g} (SI): " + ", ".join(
+            f"{k} = {r:.3g} {derivative_unit(k[:-4])}" for k, r in bad.items()))
+    span = ub - lb
+    for k, name in enumerate(free_names):
+        for bound, side in ((lb[k], "lower"), (ub[k], "upper")):
+            if abs(sol.x[k] - bound) <= 1e-7 * span[k]:
+                problems.append(f"{name} at its {side} limit {math.degrees(bound):g} deg (allowed "
+                                f"{math.degrees(lb[k]):g} to {math.degrees(ub[k]):g} deg)")
+    if problems:
+        cond = (f"h = {h:g} m, V = {V:g} m/s (Mach {float(out.mach):.4g}), gamma = "
+                f"{'free' if free_gamma else f'{math.degrees(gam):g} deg'}, turn rate = "
+                f"{math.degrees(turn_rate):g} deg/s")
+        fixed = "" if mode != "moments" else f", alpha = {math.degrees(a0):g} deg"
+        raise TrimError(f"no trim of {scenario.name} (mode {mode!r}, unknowns {', '.join(free_names)}; {cond}{fixed}) "
+                        f"within the limits: " + "; ".join(problems) + f". Closest point: " + ", ".join(
+                            f"{n} = {math.degrees(v[VARIABLES.index(n)]):.4g} deg" for n in free_names))
+    return dataclasses.replace(point, success=True, message=str(sol.message))
