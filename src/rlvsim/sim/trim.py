@@ -364,3 +364,35 @@ def trim(scenario, *, mode: str = "moments", altitude: float | None = None, airs
                         f"within the limits: " + "; ".join(problems) + f". Closest point: " + ", ".join(
                             f"{n} = {math.degrees(v[VARIABLES.index(n)]):.4g} deg" for n in free_names))
     return dataclasses.replace(point, success=True, message=str(sol.message))
+
+
+def scenario_at_trim(scenario, point: TrimPoint, *, duration: float, open_loop: dict | None = None,
+                     step: float | None = None, output_interval: float | None = None):
+    """A copy of ``scenario`` that starts at ``point`` (its ``[initial]`` section) and flies
+    for ``duration`` s with the open-loop schedule ``open_loop`` (a mapping with
+    ``times`` in s and, per surface, deflections in rad; default: the trim deflections held)
+    or, without one, under the scenario's controller. When the trim was of the nominal
+    plant the scenario's ``[plant]``, ``[perturbation]`` and ``[disturbance]`` are dropped,
+    so the run flies the plant that was trimmed."""
+    from rlvsim.config import validate
+    from rlvsim.scenario import InitialSection, OpenLoopSection, Scenario, SimulationSection, load_scenario
+
+    if not isinstance(scenario, Scenario):
+        scenario = load_scenario(scenario)
+
+    initial = validate(InitialSection, point.to_scenario_initial(), f"{scenario.source}: [initial] at trim")
+    sim = scenario.spec.simulation
+    simulation = SimulationSection.model_construct(
+        duration=float(duration), step=sim.step if step is None else float(step),
+        output_interval=sim.output_interval if output_interval is None else float(output_interval))
+    update = {"initial": initial, "simulation": simulation}
+    if open_loop is None:
+        open_loop = {"times": (0.0,), **{s: (point.controls[s],) for s in SURFACES}}
+    update["open_loop"] = OpenLoopSection.model_construct(
+        interpolation=open_loop.get("interpolation", "hold"), times=tuple(open_loop["times"]),
+        **{s: tuple(open_loop[s]) if s in open_loop else (point.controls[s],) * len(open_loop["times"])
+           for s in SURFACES})
+    if not point.perturbed:
+        update.update(plant=None, perturbation=None, disturbance=None)
+    return Scenario(scenario.spec.model_copy(update=update), base_dir=scenario.base_dir,
+                    source=f"{scenario.source} (at trim)")
