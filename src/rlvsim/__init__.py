@@ -18,3 +18,18 @@ def simulate(scenario, controller: str = "cafhc"):
     from rlvsim.sim.run import simulate as _simulate
 
     return _simulate(scenario, controller)
+
+
+def trim(scenario, **options):
+    """Trim a scenario (``rlvsim.sim.trim.trim``): returns a ``TrimPoint``."""
+    from rlvsim.sim.trim import trim as _trim
+
+    return _trim(scenario, **options)
+
+
+def linearize(scenario, at=None, **trim_options):
+    """Linearise a scenario about a trim point (``rlvsim.sim.linearize.linearize``): returns a
+    ``LinearModel`` (``.sys`` a ``control.StateSpace``, ``.modes``, ``.modes_table()``)."""
+    from rlvsim.sim.linearize import linearize as _linearize
+
+    return _linearize(scenario, at=at, **trim_options)

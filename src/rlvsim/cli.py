@@ -128,6 +128,59 @@ def _summary_table(table, title: str) -> Table:
     return t
 
 
+@app.command("trim")
+def trim_command(
+    scenario: str = typer.Argument(..., help="Scenario: a TOML path or a shipped name (see `rlvsim list`)."),
+    mode: str = typer.Option("moments", "--mode", help="moments (p, q, r-dot), forces (+ alpha, beta-dot) "
+                             "or full (+ V-dot); docs/trim.md."),
+    turn_rate: float = typer.Option(0.0, "--turn-rate", help="Steady turn rate, deg/s (positive right)."),
+    gamma: Optional[str] = typer.Option(None, "--gamma", help="Flight-path angle in deg, or 'free' (mode full); "
+                                        "default 0, free in mode full on a vehicle without throttle."),
+    alpha: Optional[float] = typer.Option(None, "--alpha", help="Angle of attack, deg (fixed in mode moments, "
+                                          "the initial guess otherwise); default the scenario's."),
+    altitude: Optional[float] = typer.Option(None, "--altitude", help="Altitude, m; default the scenario's."),
+    mach: Optional[float] = typer.Option(None, "--mach", help="Mach number; default the scenario's airspeed."),
+    modes: bool = typer.Option(False, "--modes", help="Also linearise there and list the modes."),
+    json_file: Optional[Path] = typer.Option(None, "--json", help="Write the trim point as JSON to FILE."),
+):
+    """Trim a scenario: the deflections (and angles) that zero the chosen derivatives."""
+    import json
+    import math
+
+    from rlvsim.sim.trim import TrimError, trim
+    from rlvsim.sim.trim_tables import modes_table, residual_table, trim_table
+
+    if gamma is None or gamma == "free":
+        gamma_rad = None
+    else:
+        try:
+            gamma_rad = math.radians(float(gamma))
+        except ValueError:
+            _fail(f"--gamma: {gamma!r} is not a number of degrees; allowed: a number, or 'free'")
+    if gamma == "free" and mode != "full":
+        _fail(f"--gamma free: only in mode full (V_dot = 0 without a throttle); mode is {mode!r}")
+    try:
+        point = trim(scenario, mode=mode, turn_rate=math.radians(turn_rate), gamma=gamma_rad,
+                     alpha=None if alpha is None else math.radians(alpha), altitude=altitude, mach=mach)
+        linear = None
+        if modes:
+            from rlvsim.sim.linearize import linearize
+
+            linear = linearize(scenario, at=point)
+    except (InputError, TrimError) as exc:
+        _fail(str(exc))
+    console.print(trim_table(point))
+    console.print(residual_table(point))
+    if linear is not None:
+        console.print(modes_table(linear))
+    if json_file is not None:
+        data = point.to_dict()
+        if linear is not None:
+            data["modes"] = linear.modes_table().to_dict(orient="records")
+        json_file.write_text(json.dumps(data, indent=2, default=str))
+        console.print(f"wrote {json_file}")
+
+
 @app.command("list")
 def list_command():
     """List the shipped vehicles and scenarios."""
