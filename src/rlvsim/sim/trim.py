@@ -201,6 +201,10 @@ class _Memo:
     def __init__(self, v0, c, p, free, zeroed):
         self.v0, self.c, self.p = np.asarray(v0, dtype=float), jnp.asarray(c), p
         self.free, self.zeroed = list(free), list(zeroed)
+        # the solver sees alpha_dot and beta_dot times V (m/s2, the unbalanced normal and lateral
+        # acceleration), on the scale of V_dot; the reported residual stays in SI
+        V = float(c[1])
+        self.weight = np.array([V if FLIGHT_STATE[k] in ("alpha", "beta") else 1.0 for k in self.zeroed])
         self.z = None
 
     def _eval(self, z):
@@ -209,8 +213,8 @@ class _Memo:
             v[self.free] = z
             _, sdot, J, _, _ = _evaluate_point(jnp.asarray(v), self.c, self.p)
             self.z = np.array(z)
-            self.r = np.asarray(sdot)[self.zeroed]
-            self.J = np.asarray(J)[np.ix_(self.zeroed, self.free)]
+            self.r = self.weight * np.asarray(sdot)[self.zeroed]
+            self.J = self.weight[:, None] * np.asarray(J)[np.ix_(self.zeroed, self.free)]
 
     def fun(self, z):
         self._eval(z)
@@ -242,7 +246,7 @@ def trim(scenario, *, mode: str = "moments", altitude: float | None = None, airs
          mach: float | None = None, gamma: float | None = None, turn_rate: float = 0.0,
          alpha: float | None = None, beta: float | None = None, bank: float | None = None,
          heading: float | None = None, perturbed: bool = False, tol: float = 1e-8,
-         max_iterations: int = 100) -> TrimPoint:
+         max_iterations: int = 200) -> TrimPoint:
     """Trim ``scenario`` (a loaded ``Scenario``, a shipped name or a TOML path) at a
     steady wings-level flight or steady turn (SI, radians).
 
@@ -318,8 +322,11 @@ def trim(scenario, *, mode: str = "moments", altitude: float | None = None, airs
     lower = np.array([-_ANGLE_BOUND] * 4 + list(-limits))
     upper = -lower
     lb, ub = lower[list(free)], upper[list(free)]
-    z0 = np.clip(v0[list(free)], lb + 1e-6 * (ub - lb), ub - 1e-6 * (ub - lb))
     c = np.array([h, V, chi, float(turn_rate), d["latitude"], d["longitude"]])
+    if free_gamma:  # start the glide where the drag at the guess is balanced: sin(gamma) = V_dot(gamma = 0) / g
+        vdot = float(_evaluate_point(jnp.asarray(v0), jnp.asarray(c), p)[1][FLIGHT_STATE.index("V")])
+        v0[VARIABLES.index("gamma")] = math.asin(min(0.9, max(-0.9, vdot / g_local)))
+    z0 = np.clip(v0[list(free)], lb + 1e-6 * (ub - lb), ub - 1e-6 * (ub - lb))
 
     from scipy.optimize import least_squares
 
