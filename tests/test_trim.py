@@ -107,6 +107,10 @@ def test_coordinated_turn_banks_at_atan_v_omega_over_g():
     assert all(abs(r) < 1e-10 for r in tp.residual.values())
     # the turn's rates need the lateral controls (Cn_p, Cl_r and the inertia coupling)
     assert abs(tp.controls["aileron"]) > 1e-7
+    # a moments trim of the turn: the bank is the coordinated one, fixed; the forces are free
+    tm = trim(scenario("case2"), mode="moments", turn_rate=w)
+    assert tm.bank == pytest.approx(math.atan(tm.airspeed * w / G0), rel=1e-12)
+    assert all(abs(r) < 1e-10 for r in tm.residual.values()) and abs(tm.derivatives["alpha_dot"]) > 1e-4
 
 
 def test_full_trim_without_throttle_is_a_steady_glide():
@@ -163,7 +167,8 @@ def test_trim_point_starts_a_run_there(tmp_path):
     assert "elevator" in res.output and "q_dot" in res.output
     saved = json.loads(out.read_text())
     assert saved["controls_deg"]["elevator"] == pytest.approx(math.degrees(trimmed("case2").controls["elevator"]))
-    assert rlvsim.trim is not None and rlvsim.linearize is not None
+    assert rlvsim.trim("case2").controls == trimmed("case2").controls  # the package's exports
+    assert np.array_equal(rlvsim.linearize("case2", at=trimmed("case2", "forces")).A, linear("case2").A)
 
 
 # ----------------------------------------------------------------------------- linearisation
