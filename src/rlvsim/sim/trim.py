@@ -376,11 +376,12 @@ def trim(scenario, *, mode: str = "moments", altitude: float | None = None, airs
 def scenario_at_trim(scenario, point: TrimPoint, *, duration: float, open_loop: dict | None = None,
                      step: float | None = None, output_interval: float | None = None):
     """A copy of ``scenario`` that starts at ``point`` (its ``[initial]`` section) and flies
-    for ``duration`` s with the open-loop schedule ``open_loop`` (a mapping with
-    ``times`` in s and, per surface, deflections in rad; default: the trim deflections held)
-    or, without one, under the scenario's controller. When the trim was of the nominal
-    plant the scenario's ``[plant]``, ``[perturbation]`` and ``[disturbance]`` are dropped,
-    so the run flies the plant that was trimmed."""
+    for ``duration`` s with the open-loop schedule ``open_loop`` (a mapping with ``times``
+    in s and, per surface, deflections in rad, a surface left out held at its trim value;
+    default: the trim deflections held). The scenario's controller sections stay, so a
+    closed-loop run (``simulate(..., "cafhc")``) can start at the trim too. When the trim
+    was of the nominal plant the scenario's ``[plant]``, ``[perturbation]`` and
+    ``[disturbance]`` are dropped, so the run flies the plant that was trimmed."""
     from rlvsim.config import validate
     from rlvsim.scenario import InitialSection, OpenLoopSection, Scenario, SimulationSection, load_scenario
 
