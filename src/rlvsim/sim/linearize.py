@@ -38,7 +38,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from rlvsim.sim.flight import FLIGHT_STATE, FLIGHT_UNITS, LATERAL, LONGITUDINAL, SURFACES, flight_rates
+from rlvsim.sim.flight import FLIGHT_STATE, FLIGHT_UNITS, LONGITUDINAL, SURFACES, flight_rates
 
 OUTPUTS = FLIGHT_STATE + ("n_z",)
 OUTPUT_UNITS = {**FLIGHT_UNITS, "n_z": "1"}
