@@ -162,10 +162,11 @@ def test_trim_point_starts_a_run_there(tmp_path):
         for field in ("position_I", "velocity_I", "q_BI", "omega_BI_B", "deflection"):
             np.testing.assert_allclose(getattr(x, field), getattr(tp.state, field), rtol=1e-12, atol=1e-12)
     out = tmp_path / "trim.json"
-    res = CliRunner().invoke(app, ["trim", "case2", "--json", str(out)])
+    res = CliRunner().invoke(app, ["trim", "case2", "--modes", "--json", str(out)])
     assert res.exit_code == 0, res.output
-    assert "elevator" in res.output and "q_dot" in res.output
-    saved = json.loads(out.read_text())
+    assert "elevator" in res.output and "q_dot" in res.output and "short period" in res.output
+    saved = json.loads(out.read_text(), parse_constant=lambda c: pytest.fail(f"not strict JSON: {c}"))
+    assert [m["mode"] for m in saved["modes"]][:2] == ["short period", "short period"]
     assert saved["controls_deg"]["elevator"] == pytest.approx(math.degrees(trimmed("case2").controls["elevator"]))
     assert rlvsim.trim("case2").controls == trimmed("case2").controls  # the package's exports
     assert np.array_equal(rlvsim.linearize("case2", at=trimmed("case2", "forces")).A, linear("case2").A)

@@ -176,7 +176,8 @@ def trim_command(
     if json_file is not None:
         data = point.to_dict()
         if linear is not None:
-            data["modes"] = linear.modes_table().to_dict(orient="records")
+            data["modes"] = [{k: None if isinstance(v, float) and not math.isfinite(v) else v for k, v in row.items()}
+                             for row in linear.modes_table().to_dict(orient="records")]  # strict JSON: no NaN, inf
         json_file.write_text(json.dumps(data, indent=2, default=str))
         console.print(f"wrote {json_file}")
 
