@@ -164,7 +164,7 @@ def test_trim_point_starts_a_run_there(tmp_path):
     out = tmp_path / "trim.json"
     res = CliRunner().invoke(app, ["trim", "case2", "--modes", "--json", str(out)])
     assert res.exit_code == 0, res.output
-    assert "elevator" in res.output and "q_dot" in res.output and "short period" in res.output
+    assert "elevator" in res.output and "q_dot" in res.output and "Modes of the linear model" in res.output
     saved = json.loads(out.read_text(), parse_constant=lambda c: pytest.fail(f"not strict JSON: {c}"))
     assert [m["mode"] for m in saved["modes"]][:2] == ["short period", "short period"]
     assert saved["controls_deg"]["elevator"] == pytest.approx(math.degrees(trimmed("case2").controls["elevator"]))
