@@ -194,9 +194,12 @@ def test_jacobian_matches_central_differences():
 
     A_fd = np.column_stack([central(s0, k, steps.get(n, 1e-6), lambda s: f(s, u0)) for k, n in enumerate(FLIGHT_STATE)])
     B_fd = np.column_stack([central(u0, k, 1e-6, lambda u: f(s0, u)) for k in range(3)])
-    for J, J_fd in ((lm.A, A_fd), (lm.B, B_fd)):
+    for label, J, J_fd, cols in (("A", lm.A, A_fd, FLIGHT_STATE), ("B", lm.B, B_fd, ("aileron", "elevator", "rudder"))):
         scale = np.abs(J).max(axis=1, keepdims=True)  # per row: each derivative in its own unit
-        assert np.all(np.abs(J - J_fd) <= 1e-6 * np.abs(J) + 1e-9 * scale)
+        excess = np.abs(J - J_fd) / (1e-6 * np.abs(J) + 1e-9 * scale)
+        i, j = np.unravel_index(np.argmax(excess), excess.shape)
+        assert excess[i, j] <= 1.0, (f"{label}[d{FLIGHT_STATE[i]}_dot/d{cols[j]}] = {J[i, j]:.9g}, "
+                                     f"central differences {J_fd[i, j]:.9g}")
     assert lm.sys.state_labels == list(FLIGHT_STATE)
     assert lm.sys.input_labels == ["aileron", "elevator", "rudder"]
     assert lm.sys.output_labels == list(FLIGHT_STATE) + ["n_z"]
