@@ -196,7 +196,9 @@ def test_jacobian_matches_central_differences():
     B_fd = np.column_stack([central(u0, k, 1e-6, lambda u: f(s0, u)) for k in range(3)])
     for label, J, J_fd, cols in (("A", lm.A, A_fd, FLIGHT_STATE), ("B", lm.B, B_fd, ("aileron", "elevator", "rudder"))):
         scale = np.abs(J).max(axis=1, keepdims=True)  # per row: each derivative in its own unit
-        excess = np.abs(J - J_fd) / (1e-6 * np.abs(J) + 1e-9 * scale)
+        allowed = 1e-6 * np.abs(J) + 1e-9 * scale
+        diff = np.abs(J - J_fd)
+        excess = np.where(allowed > 0, diff / np.where(allowed > 0, allowed, 1.0), np.where(diff > 0, np.inf, 0.0))
         i, j = np.unravel_index(np.argmax(excess), excess.shape)
         assert excess[i, j] <= 1.0, (f"{label}[d{FLIGHT_STATE[i]}_dot/d{cols[j]}] = {J[i, j]:.9g}, "
                                      f"central differences {J_fd[i, j]:.9g}")
