@@ -486,3 +486,53 @@ def test_afhc_is_the_tracking_controller_with_s_alone(main):
     close(u_c, u)
     close(new_c.theta_f.value, new.theta_f.value)
     close(new_c.theta_g.value, new.theta_g.value)
+
+
+
+# ----------------------------------------------------------------------------- regularised inverse
+
+def tikhonov(M, b, rel=1e-6):
+    """``(M^T M + lam^2 I)^-1 M^T b``, lam = rel sigma_max, through the SVD (accurate)."""
+    U, sv, Vt = np.linalg.svd(M)
+    lam = rel * sv[0]
+    return Vt.T @ ((sv / (sv**2 + lam**2)) * (U.T @ b))
+
+
+def _singular_cases(main):
+    """(a) g with a zero third row (no yaw control derivatives) and dg^ = 0: ``g + dg^`` singular;
+    (b) the nominal g and m_g chosen so that ``g + v_g`` = g with its third row zeroed, exactly."""
+    h0 = main[0]
+    D = h0["g"].copy()
+    D[2] = 0.0
+    veh = replace(VEHICLE, aero=replace(VEHICLE.aero, Cn_da=0.0, Cn_dr=0.0))
+    p_a = replace(make_params(RX0, R00), nominal=veh)
+    st_a = make_state(M0, theta_g=np.zeros((3, 3, W)))
+    m_g_b = np.sign(np.outer(h0["s"], h0["u_a"])) * (h0["g"] - D)  # v_g = -(g - D)
+    st_b = make_state(M0, m_g=m_g_b)
+    return h0, D, (p_a, st_a), (make_params(RX0, R00), st_b)
+
+
+def test_singular_inverses_are_regularised_and_counted(main):
+    """A singular ``g + dg^`` (u_T) or ``g + v_g`` (u_H) is inverted with the Tikhonov-regularised
+    inverse (lam = 1e-6 sigma_max) and the sample counted in ``n_regularised``; a regular one is not."""
+    h0, D, (p_a, st_a), (p_b, st_b) = _singular_cases(main)
+    rhs_T = -h0["f"] - h0["df_hat"] + h0["yd_ddot"] + h0["KE"] + h0["s"] / GAINS["r"]
+    new, _, info = CAFHC().step(p_a, st_a, T, make_meas(M0))
+    close(info["u_T"], tikhonov(D, rhs_T), rtol=1e-3)  # the normal equations lose digits: see the xfail below
+    close(info["u_H"], np.linalg.solve(D - np.sign(np.outer(h0["s"], h0["u_a"])) * M_G0, h0["u_a"]))
+    assert int(info["n_regularised"]) == 0 and int(new.n_regularised) == 1
+    new, _, info = CAFHC().step(p_b, st_b, T, make_meas(M0))
+    close(info["u_T"], h0["u_T"])
+    close(info["u_H"], tikhonov(D, h0["u_a"]), rtol=1e-3)
+    assert int(new.n_regularised) == 1
+    assert int(main[1].n_regularised) == 0  # the main state is regular
+
+
+@pytest.mark.xfail(strict=True, reason="linalg3.regularised_solve forms M^T M + lam^2 I (condition ~ 1/rel^2 = 1e12) "
+                   "and solves it by Cramer's rule: the Tikhonov solution comes out with a relative error of "
+                   "~1e-5..1e-4 (6e-6 even in the decoupled pitch channel, which is -rhs_2/(1 + lam^2) exactly)")
+def test_regularised_inverse_is_accurate(main):
+    h0, D, (p_a, st_a), _ = _singular_cases(main)
+    rhs_T = -h0["f"] - h0["df_hat"] + h0["yd_ddot"] + h0["KE"] + h0["s"] / GAINS["r"]
+    _, _, info = CAFHC().step(p_a, st_a, T, make_meas(M0))
+    close(info["u_T"], tikhonov(D, rhs_T), rtol=1e-9)
