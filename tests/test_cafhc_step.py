@@ -26,7 +26,8 @@ from rlvsim._pytree import replace  # noqa: E402
 from rlvsim.control.afhc import AFHC, AfhcState  # noqa: E402
 from rlvsim.control.cafhc import CAFHC, AdaptiveGains, CafhcParams, CafhcState  # noqa: E402
 from rlvsim.control.fuzzy import FuzzySets  # noqa: E402
-from rlvsim.control.tracking import AdaptiveParameters, SineCommand, blend_weight, sgn  # noqa: E402
+from rlvsim.control.reference import ReferenceSample  # noqa: E402
+from rlvsim.control.tracking import AdaptiveParameters, blend_weight, sgn  # noqa: E402
 from rlvsim.dynamics.attitude_model import attitude_model  # noqa: E402
 from rlvsim.dynamics.rigid_body import FlightOutputs  # noqa: E402
 from rlvsim.vehicle.model import ActuatorModel, LinearAero, MassProperties, Vehicle  # noqa: E402
@@ -112,13 +113,18 @@ DT = 0.01
 
 
 def make_params(Rx, R0, boundary_layer=0.0, cmd=None, **gain_changes):
-    cmd = CMD if cmd is None else cmd
+    """CAFHC's parameters (the reference is no part of them: see ``make_ref``)."""
     gains = {**GAINS, **gain_changes}
     return CafhcParams(
         nominal=VEHICLE, gains=AdaptiveGains(**{k: jnp.asarray(v) for k, v in gains.items()}),
         sets=FuzzySets(centres=jnp.asarray(CENTRES), widths=jnp.asarray(WIDTHS)),
-        command=SineCommand(**{k: jnp.asarray(v) for k, v in cmd.items()}),
         Rx=Rx, R0=R0, boundary_layer=boundary_layer, regularisation=1e-6, dt=DT)
+
+
+def make_ref(t=None, cmd=None):
+    """The reference the simulation hands ``step`` at ``t``: the sines of ``cmd``, by hand."""
+    y, yd, ydd = hand_command(T if t is None else t, cmd)
+    return ReferenceSample(y=jnp.asarray(y), y_dot=jnp.asarray(yd), y_ddot=jnp.asarray(ydd))
 
 
 _rng = np.random.default_rng(20260915)
@@ -215,7 +221,7 @@ def run(ctrl=None, m=M0, Rx=RX0, R0=R00, state=None, t=T, **param_changes):
     ctrl = CAFHC() if ctrl is None else ctrl
     p = make_params(Rx, R0, **param_changes)
     st = make_state(m) if state is None else state
-    new, pin, info = ctrl.step(p, st, t, make_meas(m))
+    new, pin, info = ctrl.step(p, st, t, make_meas(m), make_ref(t, param_changes.get("cmd")))
     return new, np.asarray(pin.deflection_command), {k: np.asarray(v) for k, v in info.items()}
 
 
@@ -252,8 +258,8 @@ def test_main_state_exercises_every_term(main):
 def test_step_reads_only_the_listed_measurement_fields():
     """NaN in every field but roll, pitch, yaw, euler_rates, omega, alpha, beta, V, qbar changes nothing."""
     p, st = make_params(RX0, R00), make_state(M0)
-    ref = CAFHC().step(p, st, T, make_meas(M0, fill=0.0))
-    nan = CAFHC().step(p, st, T, make_meas(M0, fill=np.nan))
+    ref = CAFHC().step(p, st, T, make_meas(M0, fill=0.0), make_ref())
+    nan = CAFHC().step(p, st, T, make_meas(M0, fill=np.nan), make_ref())
     for a, b in zip(jax.tree_util.tree_leaves(ref), jax.tree_util.tree_leaves(nan)):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
@@ -264,8 +270,6 @@ def test_tracking_controller_eq24_25(main):
     """``u_T = (g + dg^)^-1 (-f - df^ + yd'' + KE + s / r)``, with df^ = theta_f xi, dg^ = theta_g xi."""
     h, _, _, info = main
     close(info["u_T"], h["u_T"])
-    close(info["error"], h["e"])
-    close(info["command"], h["yd"])
     # the pieces are the paper's: (g + dg^) u_T - u_h = -f - df^ + yd'' + KE (eq. 28)
     g_dg = h["g"] + h["dg_hat"]
     close(g_dg @ info["u_T"] - h["s"] / GAINS["r"], -h["f"] - h["df_hat"] + h["yd_ddot"] + h["KE"], rtol=1e-11)
@@ -277,7 +281,7 @@ def test_identification_model_eq34_35(main):
     """``eps_F = xhat_dot - xdot``, ``v = -beta sgn(eps_F)``,
     ``xhat_ddot = -alpha_F eps_F + f + df^ + (g + dg^) u_T + v``, ``xhat_dot += dt xhat_ddot``."""
     h, new, _, info = main
-    close(info["eps_F"], h["eps_F"])
+    close(info["eps_F_norm"], np.linalg.norm(h["eps_F"]))
     close(new.xhat_dot, h["xhat_dot_new"])
     # the step is the rate: (xhat_dot' - xhat_dot) / dt = xhat_ddot (each of its five terms is >= 1e-4)
     close((np.asarray(new.xhat_dot) - (M0["omega"] + DXHAT0)) / DT, h["xhat_ddot"], rtol=1e-9)
@@ -517,11 +521,11 @@ def test_singular_inverses_are_regularised_and_counted(main):
     inverse (lam = 1e-6 sigma_max) and the sample counted in ``n_regularised``; a regular one is not."""
     h0, D, (p_a, st_a), (p_b, st_b) = _singular_cases(main)
     rhs_T = -h0["f"] - h0["df_hat"] + h0["yd_ddot"] + h0["KE"] + h0["s"] / GAINS["r"]
-    new, _, info = CAFHC().step(p_a, st_a, T, make_meas(M0))
+    new, _, info = CAFHC().step(p_a, st_a, T, make_meas(M0), make_ref())
     close(info["u_T"], tikhonov(D, rhs_T), rtol=1e-3)  # the normal equations lose digits: see the xfail below
     close(info["u_H"], np.linalg.solve(D - np.sign(np.outer(h0["s"], h0["u_a"])) * M_G0, h0["u_a"]))
-    assert int(info["n_regularised"]) == 0 and int(new.n_regularised) == 1
-    new, _, info = CAFHC().step(p_b, st_b, T, make_meas(M0))
+    assert int(st_a.n_regularised) == 0 and int(new.n_regularised) == 1
+    new, _, info = CAFHC().step(p_b, st_b, T, make_meas(M0), make_ref())
     close(info["u_T"], h0["u_T"])
     close(info["u_H"], tikhonov(D, h0["u_a"]), rtol=1e-3)
     assert int(new.n_regularised) == 1
@@ -534,5 +538,5 @@ def test_singular_inverses_are_regularised_and_counted(main):
 def test_regularised_inverse_is_accurate(main):
     h0, D, (p_a, st_a), _ = _singular_cases(main)
     rhs_T = -h0["f"] - h0["df_hat"] + h0["yd_ddot"] + h0["KE"] + h0["s"] / GAINS["r"]
-    _, _, info = CAFHC().step(p_a, st_a, T, make_meas(M0))
+    _, _, info = CAFHC().step(p_a, st_a, T, make_meas(M0), make_ref())
     close(info["u_T"], tikhonov(D, rhs_T), rtol=1e-9)
