@@ -140,6 +140,34 @@ def closed_loop_warm(scenario: str = "case1", controller: str = "cafhc", duratio
             "realtime_factor": duration / best, "wall_25s_s": best * PAPER_DURATION_S / duration}
 
 
+BASELINES = ("ndi", "smc", "backstepping", "pid", "lqr")
+
+
+def baselines_warm(scenario: str = "case1", controllers=BASELINES, duration_s: float | None = None,
+                   repeats: int = 2) -> dict:
+    """CAFHC and each baseline controller (docs/baselines.md), side by side in this one
+    process: the first call of ``run_loop`` and the best of ``repeats`` warm calls each,
+    and each baseline's warm time over CAFHC's (``ratio_to_cafhc``; below 1: faster)."""
+    from rlvsim.sim.engine import run_loop
+
+    sc = scenario_with(scenario, duration_s)
+    runs = {}
+    for name in ("cafhc", *controllers):
+        p, x0, ctrl, cparams, c0, spec, sensor, sparams, s0, rparams = closed_loop_inputs(sc, name)
+
+        def run():
+            return run_loop(p, x0, ctrl, cparams, c0, spec, sensor=sensor, sparams=sparams, s0=s0, rparams=rparams)
+
+        first, best, (carry, _) = _timed(run, repeats=repeats)
+        runs[name] = {"first_call_s": first, "wall_s": best, "completed": int(carry.status) == 0}
+    duration = sc.spec.simulation.duration
+    for name, r in runs.items():
+        r["wall_25s_s"] = r["wall_s"] * PAPER_DURATION_S / duration
+        r["ratio_to_cafhc"] = r["wall_s"] / runs["cafhc"]["wall_s"]
+    return {"scenario": sc.name, "duration_s": duration, "controllers": runs,
+            "slowest_ratio_to_cafhc": max(r["ratio_to_cafhc"] for n, r in runs.items() if n != "cafhc")}
+
+
 def _rlvsim_command() -> list[str]:
     """The ``rlvsim`` console script of this interpreter's environment (or its equivalent)."""
     script = Path(sys.executable).with_name("rlvsim")
