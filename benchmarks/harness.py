@@ -55,7 +55,7 @@ WORKLOADS: tuple[Workload, ...] = (
     Workload("closed_loop_warm", "case 1, CAFHC at 1 kHz, 5 fuzzy sets per input: one 25-s run, compiled",
              "closed_loop_warm", {"duration_s": None, "repeats": 2}, {"duration_s": 1.0, "repeats": 1}),
     Workload("baselines", "case 1, CAFHC and the baseline controllers (NDI, SMC, backstepping, PID, LQR) side by side: "
-             "warm 25-s runs and their ratio to CAFHC", "baselines_warm", {"duration_s": None, "repeats": 2},
+             "warm 25-s runs and their ratio to CAFHC", "baselines_warm", {"duration_s": None, "repeats": 5},
              {"duration_s": 1.0, "repeats": 1}),
     Workload("closed_loop_cold", "`rlvsim run case1` in a fresh process, empty then warm compilation cache",
              "closed_loop_cold", {"duration_s": None}, {"duration_s": 0.1}),
@@ -223,8 +223,8 @@ def summary_rows(record: dict) -> list[tuple[str, str, str]]:
                 ("samples per second", _fmt(r["samples_per_s"], "/s"), ""),
                 ("first call (compile + run)", _fmt(r["first_call_s"], "s"), "")]
     if name == "baselines":
-        return [(f"{c}: {r['duration_s']:g}-s run, compiled", _fmt(v["wall_s"], "s"), _fmt(v["ratio_to_cafhc"]))
-                for c, v in r["controllers"].items()]
+        return [(f"{c}: {r['duration_s']:g}-s run, compiled (CPU {_fmt(v['cpu_s'], 's')}); ratio: to CAFHC",
+                 _fmt(v["wall_s"], "s"), _fmt(v["ratio_to_cafhc"])) for c, v in r["controllers"].items()]
     if name == "closed_loop_cold":
         return [(f"`rlvsim run`, {r['duration_s']:g} s, empty cache", _fmt(r["empty_cache_wall_s"], "s"), ""),
                 ("the same, warm cache", _fmt(r["warm_cache_wall_s"], "s"), "")]

@@ -144,28 +144,47 @@ BASELINES = ("ndi", "smc", "backstepping", "pid", "lqr")
 
 
 def baselines_warm(scenario: str = "case1", controllers=BASELINES, duration_s: float | None = None,
-                   repeats: int = 2) -> dict:
+                   repeats: int = 5) -> dict:
     """CAFHC and each baseline controller (docs/baselines.md), side by side in this one
-    process: the first call of ``run_loop`` and the best of ``repeats`` warm calls each,
-    and each baseline's warm time over CAFHC's (``ratio_to_cafhc``; below 1: faster)."""
+    process: each one's first call of ``run_loop``, then ``repeats`` rounds that call
+    every controller once in turn (interleaved, so a change in the machine's load falls
+    on all alike), the best wall time (``wall_s``) and the best CPU time of the process
+    (``cpu_s``, ``time.process_time``: less sensitive to other processes on a shared
+    machine) per controller, and each one's ratio to CAFHC's (``ratio_to_cafhc``,
+    ``cpu_ratio_to_cafhc``; below 1: faster)."""
+    import jax
+
     from rlvsim.sim.engine import run_loop
 
     sc = scenario_with(scenario, duration_s)
-    runs = {}
+    calls, runs = {}, {}
     for name in ("cafhc", *controllers):
         p, x0, ctrl, cparams, c0, spec, sensor, sparams, s0, rparams = closed_loop_inputs(sc, name)
 
-        def run():
+        def run(p=p, x0=x0, ctrl=ctrl, cparams=cparams, c0=c0, spec=spec, sensor=sensor, sparams=sparams, s0=s0,
+                rparams=rparams):
             return run_loop(p, x0, ctrl, cparams, c0, spec, sensor=sensor, sparams=sparams, s0=s0, rparams=rparams)
 
-        first, best, (carry, _) = _timed(run, repeats=repeats)
-        runs[name] = {"first_call_s": first, "wall_s": best, "completed": int(carry.status) == 0}
+        t0 = time.perf_counter()
+        carry, _ = jax.block_until_ready(run())
+        calls[name] = run
+        runs[name] = {"first_call_s": time.perf_counter() - t0, "wall_s": np.inf, "cpu_s": np.inf,
+                      "completed": int(carry.status) == 0}
+    for _ in range(repeats):
+        for name, run in calls.items():
+            c0, t0 = time.process_time(), time.perf_counter()
+            jax.block_until_ready(run())
+            runs[name]["wall_s"] = min(runs[name]["wall_s"], time.perf_counter() - t0)
+            runs[name]["cpu_s"] = min(runs[name]["cpu_s"], time.process_time() - c0)
     duration = sc.spec.simulation.duration
     for name, r in runs.items():
         r["wall_25s_s"] = r["wall_s"] * PAPER_DURATION_S / duration
         r["ratio_to_cafhc"] = r["wall_s"] / runs["cafhc"]["wall_s"]
-    return {"scenario": sc.name, "duration_s": duration, "controllers": runs,
-            "slowest_ratio_to_cafhc": max(r["ratio_to_cafhc"] for n, r in runs.items() if n != "cafhc")}
+        r["cpu_ratio_to_cafhc"] = r["cpu_s"] / runs["cafhc"]["cpu_s"]
+    others = [r for n, r in runs.items() if n != "cafhc"]
+    return {"scenario": sc.name, "duration_s": duration, "repeats": repeats, "controllers": runs,
+            "slowest_ratio_to_cafhc": max(r["ratio_to_cafhc"] for r in others),
+            "slowest_cpu_ratio_to_cafhc": max(r["cpu_ratio_to_cafhc"] for r in others)}
 
 
 def _rlvsim_command() -> list[str]:
