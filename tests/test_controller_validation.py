@@ -43,14 +43,15 @@ def test_non_positive_sample_rate_refused():
 
 def test_unknown_controller_refused():
     sc = scenario_from_dict(copy.deepcopy(CASE2))
-    with pytest.raises(InputError, match="unknown controller 'pid'; allowed: none, cafhc, afhc"):
-        controller_params(sc, "pid")
-    result = CliRunner().invoke(app, ["run", "case2", "--controller", "pid"])
-    assert result.exit_code == 2 and "allowed: none, cafhc, afhc" in result.output
+    allowed = "allowed: none, cafhc, afhc, backstepping, lqr, ndi, pid, smc"
+    with pytest.raises(InputError, match=f"unknown controller 'mpc'; {allowed}"):
+        controller_params(sc, "mpc")
+    result = CliRunner().invoke(app, ["run", "case2", "--controller", "mpc"])
+    assert result.exit_code == 2 and allowed in result.output
 
 
 def test_registry_finds_the_controller_modules():
     from rlvsim.control.registry import controller_names, controllers
 
-    assert controller_names() == ("none", "cafhc", "afhc")
+    assert controller_names() == ("none", "cafhc", "afhc", "backstepping", "lqr", "ndi", "pid", "smc")
     assert controllers()["afhc"].__module__ == "rlvsim.control.afhc"
