@@ -28,7 +28,11 @@ def run(controller, case="case2", boundary_layer_rad_s=None):
     """A full 25-s run (cached); SMC's boundary layer when given."""
     params = None if boundary_layer_rad_s is None else {"boundary_layer": {"value": boundary_layer_rad_s,
                                                                            "unit": "rad/s"}}
-    return rlvsim.simulate(case, controller=controller, params=params)
+    if params is None:
+        return rlvsim.simulate(case, controller=controller)
+    from rlvsim.sim.run import simulate
+
+    return simulate(case, controller=controller, params=params)
 
 
 @functools.lru_cache(maxsize=None)
@@ -65,8 +69,11 @@ def total_variation(ds):
 def test_smc_boundary_layer_zero_is_sign_and_chatters():
     smooth = run("smc").dataset
     sign = run("smc", boundary_layer_rad_s=0.0).dataset
-    assert np.abs(after_2s(sign, "error")).max() < 1.0  # it still tracks ...
-    assert total_variation(sign) > 20.0 * total_variation(smooth)  # ... but chatters
+    # the sign switches at the sample rate: the commanded deflection's total variation is
+    # three orders of magnitude above the boundary layer's (measured: 3694 vs 2.7 deg) ...
+    assert total_variation(sign) > 100.0 * total_variation(smooth)
+    # ... pitch and yaw still track; roll does not (5.3 deg, docs/baselines.md), which is why phi > 0
+    assert np.abs(after_2s(sign, "error")[:, 1:]).max() < 1.0
 
 
 # ----------------------------------------------------------------------------- steps by hand
