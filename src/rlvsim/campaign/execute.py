@@ -15,7 +15,7 @@ import math
 import os
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -77,6 +77,7 @@ class CampaignSummary:
     wall_s: float
     completed: int
     successes: int
+    repaired: list[str] = field(default_factory=list)  # damaged chunk files found (and recomputed)
 
 
 class _Progress:
@@ -126,6 +127,13 @@ def run_campaign(campaign: Campaign, store_path, *, workers: int | None = None, 
     if workers is not None and workers < 0:
         raise InputError(f"--workers: {workers} is out of range; allowed: >= 0 (0: in this process)")
     store = CampaignStore.open_or_create(store_path, campaign, requested)
+    try:
+        return _run_into(store, campaign, workers, scheduler, progress, on_chunk, t0)
+    finally:
+        store.close()
+
+
+def _run_into(store, campaign, workers, scheduler, progress, on_chunk, t0) -> CampaignSummary:
     pending = store.pending()
     n_all = len(store.controllers) * store.n_chunks()
     runs_of = {k: store.chunk_runs(k) for _, k in pending}
@@ -157,7 +165,7 @@ def run_campaign(campaign: Campaign, store_path, *, workers: int | None = None, 
     summary = CampaignSummary(store=str(store.path), runs=store.runs, controllers=store.controllers,
                               chunks_computed=written, chunks_skipped=n_all - len(pending),
                               wall_s=time.perf_counter() - t0, completed=int((status == 0).sum()),
-                              successes=int((ds["success"].values == 1).sum()))
+                              successes=int((ds["success"].values == 1).sum()), repaired=list(store.repaired))
     ds.close()
     return summary
 
@@ -181,8 +189,10 @@ def _run_on_dask(store, pending, runs_of, payload, workers, scheduler, write):
     cluster = None
     if scheduler is None:
         n = workers if workers is not None else (os.cpu_count() or 1)
+        # bound to the loopback interface: the scheduler and workers unpickle what they receive,
+        # so no other machine may reach them (docs/campaigns.md, Security)
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                               silence_logs=40, env=worker_environment())
+                               host="127.0.0.1", silence_logs=40, env=worker_environment())
         client = Client(cluster)
     else:
         try:
