@@ -53,6 +53,7 @@ def replay_run(store_path, run: int, controller: str | None = None) -> Replay:
         raise InputError(f"--controller: {controller!r} is not in this campaign; allowed: "
                          f"{', '.join(store.controllers)}")
     c = store.controllers.index(controller)
+    store.check_intact([(c, run // store.chunk_size)])  # the run's chunk, every array, against its checksums
     if not store.done()[c, run]:
         raise InputError(f"RUN: run {run} ({controller}) has not been computed yet; resume the campaign first")
     stored = {k: np.asarray(store.group[k][c, run]) for k in COMPARED}
