@@ -120,12 +120,23 @@ def singular_values(M):
 def regularised_solve(M, rhs, rel_threshold):
     """Solve ``M u = rhs``; if ``sigma_min < rel_threshold sigma_max`` use Tikhonov
     regularisation with ``lambda = rel_threshold sigma_max``:
-    ``u = (M^T M + lambda^2 I)^-1 M^T rhs``. Returns ``(u, regularised)``."""
+    ``u = (M^T M + lambda^2 I)^-1 M^T rhs``. Returns ``(u, regularised)``.
+
+    A matrix with no usable inverse counts as ill conditioned (``regularised`` true)
+    too: a zero matrix (``sigma_max = 0``), a matrix or right-hand side with a NaN or an
+    infinity, and any case where the solution is not finite. Then ``u`` is the
+    regularised solution where that is finite, else zeros (no command rather than NaN)."""
     sv = singular_values(M)
+    usable = (sv[..., 0] > 0.0) & jnp.all(jnp.isfinite(M), axis=(-2, -1)) & jnp.all(jnp.isfinite(rhs), axis=-1)
     ill = sv[..., 2] < rel_threshold * sv[..., 0]
     lam = jnp.where(ill, rel_threshold * sv[..., 0], 0.0)
     MtM = mm(jnp.swapaxes(M, -1, -2), M)
     reg = MtM + (lam * lam)[..., None, None] * jnp.eye(3, dtype=M.dtype)
     u_reg = solve(reg, mtv(M, rhs))
     u_direct = solve(jnp.where(ill[..., None, None], jnp.eye(3, dtype=M.dtype), M), rhs)
-    return jnp.where(ill[..., None], u_reg, u_direct), ill
+    u = jnp.where(ill[..., None], u_reg, u_direct)
+    finite = jnp.all(jnp.isfinite(u), axis=-1)
+    reg_finite = usable & jnp.all(jnp.isfinite(u_reg), axis=-1)
+    bad = ~(usable & finite)
+    u = jnp.where(bad[..., None], jnp.where(reg_finite[..., None], u_reg, 0.0), u)
+    return u, ill | bad

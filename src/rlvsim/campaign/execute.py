@@ -126,6 +126,7 @@ def run_campaign(campaign: Campaign, store_path, *, workers: int | None = None, 
         raise InputError(f"--chunk-size: {requested} is out of range; allowed: >= 1")
     if workers is not None and workers < 0:
         raise InputError(f"--workers: {workers} is out of range; allowed: >= 0 (0: in this process)")
+    check_campaign_size(campaign, requested)
     store = CampaignStore.open_or_create(store_path, campaign, requested)
     try:
         return _run_into(store, campaign, workers, scheduler, progress, on_chunk, t0)
@@ -168,6 +169,17 @@ def _run_into(store, campaign, workers, scheduler, progress, on_chunk, t0) -> Ca
                               successes=int((ds["success"].values == 1).sum()), repaired=list(store.repaired))
     ds.close()
     return summary
+
+
+def check_campaign_size(campaign: Campaign, chunk_size: int):
+    """Refuse, before any file is written, a campaign whose runs take too many steps or
+    whose batches' histories do not fit in memory (``rlvsim.sim.run``)."""
+    from rlvsim.campaign.kernel import MIN_LANES
+    from rlvsim.sim.run import check_history_memory, closed_loop_spec
+
+    spec = closed_loop_spec(campaign.scenario)
+    check_history_memory(campaign.scenario, spec, lanes=max(min(chunk_size, campaign.runs), MIN_LANES),
+                         batch_hint=", or lower --chunk-size")
 
 
 #: XLA settings of the local workers: one thread each (a worker per core; XLA's own

@@ -322,10 +322,23 @@ def perturbation_acceleration_B(t, p: PlantParams, out: FlightOutputs, deflectio
     return euler_rates_to_body(out.roll, out.pitch, extra)
 
 
-def state_is_valid(x: PlantState, out: FlightOutputs):
-    """Status code of a state: 0 valid, else the first reason it is not (see sim.status)."""
+def state_is_valid(x: PlantState, out: FlightOutputs, ground_altitude=-jnp.inf):
+    """Status code of a state: 0 valid, else the first reason it is not (see sim.status,
+    which gives the order and the bounds). ``ground_altitude`` (m): below it the run has
+    hit the ground (the engine passes 0 m for runs that start at or above 0 m, else
+    ``-inf``)."""
+    from rlvsim.sim.status import MAX_BODY_RATE_RAD_S, MAX_SPEED_M_S, Status
+
     finite = jnp.all(jnp.array([jnp.all(jnp.isfinite(leaf)) for leaf in (
         x.position_I, x.velocity_I, x.q_BI, x.omega_BI_B, x.deflection)]))
+    rate2 = la.dot(x.omega_BI_B, x.omega_BI_B)
+    speed2 = la.dot(x.velocity_I, x.velocity_I)
+    diverged = (rate2 > MAX_BODY_RATE_RAD_S ** 2) | (speed2 > MAX_SPEED_M_S ** 2)
+    ground = out.altitude < ground_altitude
     low = out.altitude < atm.ALTITUDE_MIN_M
     high = out.altitude > atm.ALTITUDE_MAX_M
-    return jnp.where(~finite, 1, jnp.where(low, 2, jnp.where(high, 3, 0)))
+    code = jnp.where(high, int(Status.ABOVE_ATMOSPHERE), 0)
+    code = jnp.where(low, int(Status.BELOW_ATMOSPHERE), code)
+    code = jnp.where(ground, int(Status.GROUND), code)
+    code = jnp.where(diverged, int(Status.DIVERGED), code)
+    return jnp.where(~finite, int(Status.NONFINITE_STATE), code)

@@ -7,6 +7,9 @@ then integrates ``substeps`` RK4 steps of ``dt_sample / substeps``. Every
 ``save_every`` samples the measurement, the command and the controller's
 diagnostics are recorded, and once more at the end time.
 
+The substeps run in a compiled loop (``fori_loop``), so a tiny step costs run time, not
+compile time or memory (the size of a run is checked before it starts: ``sim.run``).
+
 A run that becomes invalid (``state_is_valid``) is frozen from that sample on: its
 status and failure time are kept in the carry, and later records are flagged
 invalid. Nothing raises inside the loop, so one bad member does not stop a batch.
@@ -58,14 +61,29 @@ def _measure_and_command(controller, cparams, sensor, sparams, p, carry: Carry, 
     return meas, c_new, u, info, s_new
 
 
-def _sample(controller, cparams, sensor, sparams, p, spec: LoopSpec, t0, carry: Carry, record: bool):
+def _substeps(p, spec: LoopSpec, t, x, u):
+    """``spec.substeps`` RK4 steps from ``(t, x)`` under the held input ``u``: one step
+    inline, more in a compiled loop (``fori_loop``: the program's size does not grow with
+    the number of substeps)."""
+    dt = spec.dt_sample / spec.substeps
+    if spec.substeps == 1:
+        return rk4_step(t, x, u, p, dt)[0]
+    return jax.lax.fori_loop(0, spec.substeps, lambda k, xk: rk4_step(t + k * dt, xk, u, p, dt)[0], x)
+
+
+def ground_altitude(p, x0, t0):
+    """The altitude (m) below which a run has hit the ground: 0 m for a run that starts at
+    or above sea level (to within 1 m), else none (-inf; it may fly down to the
+    atmosphere model's floor). See sim.status."""
+    _, out0 = evaluate(t0, x0, plant_input(), p)
+    return jnp.where(out0.altitude >= -1.0, 0.0, -jnp.inf)
+
+
+def _sample(controller, cparams, sensor, sparams, p, spec: LoopSpec, t0, carry: Carry, record: bool, ground):
     t = t0 + carry.i * spec.dt_sample
     meas, c_new, u, info, s_new = _measure_and_command(controller, cparams, sensor, sparams, p, carry, t)
-    dt = spec.dt_sample / spec.substeps
-    x_new = carry.x
-    for k in range(spec.substeps):
-        x_new, _ = rk4_step(t + k * dt, x_new, u, p, dt)
-    code = state_is_valid(carry.x, meas)
+    x_new = _substeps(p, spec, t, carry.x, u)
+    code = state_is_valid(carry.x, meas, ground)
     newly = (carry.status == 0) & (code != 0)
     status = jnp.where(newly, code, carry.status)
     t_fail = jnp.where(newly, t, carry.t_fail)
@@ -88,12 +106,13 @@ def run_loop(p: PlantParams, x0: PlantState, controller, cparams, c0, spec: Loop
     """
     carry = Carry(x=x0, c=c0, i=jnp.asarray(0), status=jnp.asarray(0), t_fail=jnp.asarray(jnp.inf),
                   u=plant_input(), s=s0)
+    ground = ground_altitude(p, x0, t0)
 
     def block(carry, _):
-        carry, rec = _sample(controller, cparams, sensor, sparams, p, spec, t0, carry, True)
+        carry, rec = _sample(controller, cparams, sensor, sparams, p, spec, t0, carry, True, ground)
 
         def inner(c, _):
-            c, _ = _sample(controller, cparams, sensor, sparams, p, spec, t0, c, False)
+            c, _ = _sample(controller, cparams, sensor, sparams, p, spec, t0, c, False, ground)
             return c, None
 
         carry, _ = jax.lax.scan(inner, carry, None, length=spec.save_every - 1)
@@ -102,7 +121,7 @@ def run_loop(p: PlantParams, x0: PlantState, controller, cparams, c0, spec: Loop
     carry, recs = jax.lax.scan(block, carry, None, length=spec.n_blocks)
     t_end = t0 + carry.i * spec.dt_sample
     meas, _, u, info, _ = _measure_and_command(controller, cparams, sensor, sparams, p, carry, t_end)
-    code = state_is_valid(carry.x, meas)
+    code = state_is_valid(carry.x, meas, ground)
     newly = (carry.status == 0) & (code != 0)
     status = jnp.where(newly, code, carry.status)
     t_fail = jnp.where(newly, t_end, carry.t_fail)

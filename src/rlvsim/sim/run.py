@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from functools import partial
 
 import jax
@@ -15,12 +16,62 @@ from rlvsim.sim.result import SimulationResult, flight_dataset
 from rlvsim.sim.status import Status
 
 
+#: values recorded per output sample, an upper bound: time, the flight outputs (40), the
+#: plant input (9), the controller's command, error and diagnostics, the validity flag
+RECORDED_PER_SAMPLE = 96
+#: integration steps one run may take (about an hour of one CPU core)
+MAX_STEPS_PER_RUN = 10**8
+#: used when the operating system does not say how much memory is available
+FALLBACK_MEMORY_BYTES = 4 * 2**30
+
+
+def available_memory_bytes() -> int:
+    """Physical memory available now (``sysconf``), or ``FALLBACK_MEMORY_BYTES``."""
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return FALLBACK_MEMORY_BYTES
+
+
+def _check_steps(scenario: Scenario, spec: LoopSpec) -> LoopSpec:
+    from rlvsim.config import InputError
+
+    steps = spec.n_blocks * spec.save_every * spec.substeps
+    if steps > MAX_STEPS_PER_RUN:
+        s = scenario.spec.simulation
+        raise InputError(f"{scenario.source}: simulation.step: {s.step:g} s over {s.duration:g} s is {steps:.3g} "
+                         f"integration steps; allowed: at most {MAX_STEPS_PER_RUN:.0e} per run (raise "
+                         "simulation.step or shorten simulation.duration)")
+    return spec
+
+
+def check_history_memory(scenario: Scenario, spec: LoopSpec, lanes: int = 1, batch_hint: str = "") -> int:
+    """Refuse a run whose recorded history would not fit in half the available memory.
+
+    The history holds ``spec.n_blocks + 1`` samples of ``RECORDED_PER_SAMPLE`` float64
+    values for each of ``lanes`` runs computed together. Returns the estimate (bytes)."""
+    from rlvsim.config import InputError
+
+    need = lanes * (spec.n_blocks + 1) * RECORDED_PER_SAMPLE * 8
+    budget = available_memory_bytes() // 2
+    if need > budget:
+        s = scenario.spec.simulation
+        batch = f" x {lanes} runs per batch" if lanes > 1 else ""
+        raise InputError(
+            f"{scenario.source}: simulation.output_interval: the history of {spec.n_blocks + 1} samples "
+            f"({RECORDED_PER_SAMPLE} recorded values x 8 bytes{batch}) needs about {need / 2**30:.3g} GiB; "
+            f"allowed: {budget / 2**30:.3g} GiB (half the available memory). Decimate: raise "
+            f"simulation.output_interval (now {s.output_interval:g} s; a sample every output_interval)"
+            f" or shorten simulation.duration{batch_hint}")
+    return need
+
+
 def open_loop_spec(scenario: Scenario) -> LoopSpec:
     """Open loop: the schedule is sampled at every plant step."""
     s = scenario.spec.simulation
     save_every = int(round(s.output_interval / s.step))
     n_blocks = int(round(s.duration / s.output_interval))
-    return LoopSpec(dt_sample=s.step, substeps=1, n_blocks=n_blocks, save_every=save_every)
+    return _check_steps(scenario, LoopSpec(dt_sample=s.step, substeps=1, n_blocks=n_blocks, save_every=save_every))
 
 
 def schedule_of(scenario: Scenario) -> tuple[DeflectionSchedule, ScheduleParams]:
@@ -37,6 +88,7 @@ def simulate_open_loop(scenario: Scenario | str) -> SimulationResult:
         scenario = load_scenario(scenario)
     controller, cparams = schedule_of(scenario)
     spec = open_loop_spec(scenario)
+    check_history_memory(scenario, spec)
     carry, recs = run_loop(scenario.plant_params(), scenario.initial_state(), controller, cparams,
                            controller.init(cparams, None), spec)
     t, meas, _u, _info, ok = recs
@@ -77,8 +129,8 @@ def closed_loop_spec(scenario: Scenario) -> LoopSpec:
         if abs(k - round(k)) > 1e-6 * max(1.0, k) or round(k) < 1:
             from rlvsim.config import InputError
             raise InputError(f"{scenario.source}: {name}")
-    return LoopSpec(dt_sample=dt_sample, substeps=int(round(substeps)), n_blocks=int(round(n_blocks)),
-                    save_every=int(round(save_every)))
+    return _check_steps(scenario, LoopSpec(dt_sample=dt_sample, substeps=int(round(substeps)),
+                                           n_blocks=int(round(n_blocks)), save_every=int(round(save_every))))
 
 
 def controller_params(scenario: Scenario, controller_name: str):
@@ -114,6 +166,7 @@ def simulate(scenario: Scenario | str, controller: str = "cafhc") -> SimulationR
         return simulate_open_loop(scenario)
     ctrl, cparams = controller_params(scenario, controller)
     spec = closed_loop_spec(scenario)
+    check_history_memory(scenario, spec)
     p = scenario.plant_params()
     x0 = scenario.initial_state()
     meas0 = _initial_measurement(x0, p)
