@@ -59,6 +59,26 @@ def test_regularised_solve_matches_the_svd_definition():
     np.testing.assert_allclose(u, expected, rtol=1e-9)
 
 
+def test_regularised_solve_counts_a_zero_or_non_finite_matrix_and_stays_finite():
+    b = jnp.array([1.0, 2.0, 3.0])
+    for M in (jnp.zeros((3, 3)), jnp.full((3, 3), jnp.nan), jnp.eye(3).at[0, 0].set(jnp.inf)):
+        u, ill = la.regularised_solve(M, b, 1e-6)
+        assert bool(ill), M
+        np.testing.assert_array_equal(u, np.zeros(3))
+    u, ill = la.regularised_solve(jnp.eye(3), jnp.array([1.0, jnp.nan, 0.0]), 1e-6)  # a NaN right-hand side
+    assert bool(ill) and np.all(np.isfinite(u))
+    # rank one: regularised, finite, and the least-squares direction
+    M = jnp.outer(jnp.array([1.0, 0.0, 0.0]), jnp.array([0.0, 1.0, 0.0]))
+    u, ill = la.regularised_solve(M, b, 1e-6)
+    assert bool(ill) and np.all(np.isfinite(u)) and float(u[1]) == pytest.approx(1.0, rel=1e-9)
+    # batched: one bad member does not spoil the others
+    Ms = jnp.stack([jnp.eye(3), jnp.zeros((3, 3))])
+    u, ill = jax.vmap(la.regularised_solve, in_axes=(0, None, None))(Ms, b, 1e-6)
+    assert ill.tolist() == [False, True]
+    np.testing.assert_array_equal(u[0], b)
+    np.testing.assert_array_equal(u[1], np.zeros(3))
+
+
 def test_vmap_and_grad():
     f = jax.vmap(la.solve)
     np.testing.assert_allclose(f(jnp.asarray(A), jnp.asarray(X)), la.solve(A, X), rtol=1e-13)

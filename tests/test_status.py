@@ -21,8 +21,9 @@ def _nesc6(**initial):
 
 
 def test_leaving_the_atmosphere_model_stops_with_status_and_time():
-    """A sphere fired straight down at 2 km/s from sea level passes -5 km after ~3 s."""
-    sc = _nesc6(altitude={"value": 0.0, "unit": "m"}, velocity_ned={"value": [0.0, 0.0, 2000.0], "unit": "m/s"})
+    """A sphere fired straight down at 2 km/s from just below sea level (so the ground
+    does not stop it: see sim.status) passes -5 km after ~3 s."""
+    sc = _nesc6(altitude={"value": -10.0, "unit": "m"}, velocity_ned={"value": [0.0, 0.0, 2000.0], "unit": "m/s"})
     r = simulate_open_loop(sc)
     assert r.status == Status.BELOW_ATMOSPHERE
     assert 2.5 < r.t_fail < 4.0  # drag slows it below 2 km/s
@@ -53,3 +54,65 @@ def test_completed_run_has_no_failure_time():
     r = simulate_open_loop(_nesc6())
     assert r.completed and r.t_fail is None
     assert len(r.dataset.time) == 301 and math.isclose(float(r.dataset.time[-1]), 30.0)
+
+
+def test_hitting_the_ground_is_its_own_status():
+    """Fired down at 2 km/s from 100 m: below 0 m after 0.05 s, GROUND (not BELOW_ATMOSPHERE)."""
+    sc = _nesc6(altitude={"value": 100.0, "unit": "m"}, velocity_ned={"value": [0.0, 0.0, 2000.0], "unit": "m/s"})
+    r = simulate_open_loop(sc)
+    assert r.status == Status.GROUND and r.dataset.attrs["status"] == "GROUND"
+    assert 0.05 <= r.t_fail <= 0.06  # samples every 5 ms
+    assert float(r.dataset.altitude[-1]) >= 0.0
+
+
+def _run(sc, p=None, x0=None):
+    from rlvsim.control.open_loop import DeflectionSchedule, constant_schedule
+    from rlvsim.sim.engine import run_loop
+    from rlvsim.sim.run import open_loop_spec
+
+    c, cp = DeflectionSchedule(), constant_schedule()
+    carry, _ = run_loop(sc.plant_params() if p is None else p, sc.initial_state() if x0 is None else x0, c, cp,
+                        c.init(cp, None), open_loop_spec(sc))
+    return Status(int(carry.status)), float(carry.t_fail)
+
+
+def test_a_blow_up_is_a_divergence_whatever_its_altitude():
+    """A finite but absurd state (here a speed of 1e30 m/s, whose next step puts the
+    vehicle far above the atmosphere model) is DIVERGED, not ABOVE_ATMOSPHERE."""
+    sc = _nesc6()
+    x0 = sc.initial_state()
+    assert _run(sc, x0=replace(x0, velocity_I=x0.velocity_I * 1e30)) == (Status.DIVERGED, 0.0)
+    assert _run(sc, x0=replace(x0, omega_BI_B=jnp.array([0.0, 150.0, 0.0]))) == (Status.DIVERGED, 0.0)
+    status, t = _run(sc, x0=replace(x0, omega_BI_B=jnp.array([0.0, 99.0, 0.0])))
+    assert status != Status.DIVERGED or t > 0.0  # 99 rad/s is within the bound at the start
+
+
+def test_state_is_valid_order_and_bounds():
+    from rlvsim.dynamics.rigid_body import evaluate, plant_input, state_is_valid
+    from rlvsim.sim.status import MAX_BODY_RATE_RAD_S, MAX_SPEED_M_S
+
+    sc = _nesc6()
+    p, x = sc.plant_params(), sc.initial_state()
+    out = evaluate(0.0, x, plant_input(), p)[1]
+    code = lambda x, out, g=0.0: Status(int(state_is_valid(x, out, g)))  # noqa: E731
+    assert code(x, out) == Status.COMPLETED
+    v = x.velocity_I / jnp.linalg.norm(x.velocity_I)
+    assert code(replace(x, velocity_I=v * MAX_SPEED_M_S * 0.999), out) == Status.COMPLETED
+    assert code(replace(x, velocity_I=v * MAX_SPEED_M_S * 1.001), out) == Status.DIVERGED
+    assert code(replace(x, omega_BI_B=jnp.array([0.0, 0.0, MAX_BODY_RATE_RAD_S * 1.001])), out) == Status.DIVERGED
+    low = replace(out, altitude=jnp.asarray(-1.0))
+    assert code(x, low) == Status.GROUND
+    assert code(x, low, -jnp.inf) == Status.COMPLETED  # a run that started below 0 m: no ground
+    assert code(x, replace(out, altitude=jnp.asarray(-6000.0)), -jnp.inf) == Status.BELOW_ATMOSPHERE
+    assert code(x, replace(out, altitude=jnp.asarray(-6000.0))) == Status.GROUND  # ground first
+    assert code(x, replace(out, altitude=jnp.asarray(2e6))) == Status.ABOVE_ATMOSPHERE
+    fast_high = replace(x, velocity_I=v * 1e6)
+    assert code(fast_high, replace(out, altitude=jnp.asarray(2e6))) == Status.DIVERGED  # divergence first
+    assert code(replace(fast_high, q_BI=x.q_BI * jnp.nan), out) == Status.NONFINITE_STATE
+
+
+def test_status_codes_are_stable():
+    assert [(s.name, int(s)) for s in Status] == [
+        ("COMPLETED", 0), ("NONFINITE_STATE", 1), ("BELOW_ATMOSPHERE", 2), ("ABOVE_ATMOSPHERE", 3),
+        ("DIVERGED", 4), ("GROUND", 5)]
+    assert all(s.description for s in Status)

@@ -1,0 +1,98 @@
+"""Scale guards: substeps in a compiled loop, the size of a run and of its history
+checked before it starts."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import jax
+import numpy as np
+import pytest
+
+from rlvsim.config import InputError, load_toml
+from rlvsim.scenario import resolve_scenario_path, scenario_from_dict
+
+SMALL = Path(__file__).parent / "data" / "campaign_small.toml"
+
+
+def _case2(**simulation):
+    d = load_toml(resolve_scenario_path("case2"))
+    for k, (v, unit) in simulation.items():
+        d["simulation"][k] = {"value": v, "unit": unit}
+    return scenario_from_dict(d, base_dir=resolve_scenario_path("case2").parent, source="case2.toml")
+
+
+def test_substeps_are_a_compiled_loop_not_unrolled():
+    from rlvsim.sim.engine import LoopSpec, _substeps
+
+    sc = _case2()
+    p, x = sc.plant_params(), sc.initial_state()
+    from rlvsim.dynamics.rigid_body import plant_input
+
+    def size(n):
+        spec = LoopSpec(dt_sample=1e-3, substeps=n, n_blocks=1, save_every=1)
+        return len(jax.make_jaxpr(lambda x: _substeps(p, spec, 0.0, x, plant_input()))(x).eqns)
+
+    assert size(2) == size(1000) == size(10**6)  # the program does not grow with the substeps
+
+
+def test_substeps_agree_with_single_steps():
+    from rlvsim.dynamics.rigid_body import plant_input
+    from rlvsim.sim.engine import LoopSpec, _substeps
+    from rlvsim.sim.integrators import rk4_step
+
+    sc = _case2()
+    p, x = sc.plant_params(), sc.initial_state()
+    u = plant_input(deflection_command=[0.01, -0.02, 0.005])
+    spec = LoopSpec(dt_sample=1e-3, substeps=4, n_blocks=1, save_every=1)
+    looped = jax.jit(lambda x: _substeps(p, spec, 0.5, x, u))(x)
+    step = jax.jit(lambda t, x: rk4_step(t, x, u, p, 2.5e-4)[0])
+    ref = x
+    for k in range(4):
+        ref = step(0.5 + k * 2.5e-4, ref)
+    for a, b in zip(jax.tree_util.tree_leaves(looped), jax.tree_util.tree_leaves(ref)):
+        np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-15)
+
+
+def test_a_tiny_step_is_refused_before_it_runs():
+    from rlvsim.sim.run import simulate
+
+    sc = _case2(step=(1e-8, "s"))
+    with pytest.raises(InputError, match=r"case2.toml: simulation.step: 1e-08 s over 25 s is 2.5e\+09 integration "
+                                         r"steps; allowed: at most 1e\+08 per run"):
+        simulate(sc, "cafhc")
+    d = load_toml(resolve_scenario_path("nesc_case_06"))
+    d["simulation"]["step"] = {"value": 1e-8, "unit": "s"}
+    d["simulation"]["output_interval"] = {"value": 0.1, "unit": "s"}
+    with pytest.raises(InputError, match="integration steps"):
+        simulate(scenario_from_dict(d, source="nesc6.toml"), "none")  # open loop too
+
+
+def test_a_huge_history_is_refused_with_a_way_to_decimate(monkeypatch):
+    import rlvsim.sim.run as run
+
+    monkeypatch.setattr(run, "available_memory_bytes", lambda: 2 * 2**30)  # 1 GiB allowed
+    sc = _case2(duration=(20000.0, "s"))
+    with pytest.raises(InputError, match=r"case2.toml: simulation.output_interval: the history of 2000001 samples "
+                                         r"\(96 recorded values x 8 bytes\) needs about 1.43 GiB; allowed: 1 GiB "
+                                         r"\(half the available memory\). Decimate: raise simulation.output_interval "
+                                         r"\(now 0.01 s"):
+        run.simulate(sc, "cafhc")
+    ok = _case2(duration=(20000.0, "s"), output_interval=(0.1, "s"))
+    assert run.check_history_memory(ok, run.closed_loop_spec(ok)) < 2**30  # decimated: it fits
+
+
+def test_a_campaign_whose_batches_do_not_fit_is_refused_before_any_file(monkeypatch, tmp_path):
+    import rlvsim.sim.run as run
+    from rlvsim.campaign.execute import run_campaign
+    from rlvsim.campaign.spec import campaign_from_dict
+
+    monkeypatch.setattr(run, "available_memory_bytes", lambda: 2 * 2**30)
+    data = load_toml(SMALL)
+    data["campaign"]["duration"] = {"value": 600.0, "unit": "s"}
+    data["campaign"]["chunk_size"] = 64
+    data["campaign"]["runs"] = 1000
+    c = campaign_from_dict(data, base_dir=SMALL.parent, source=str(SMALL))
+    with pytest.raises(InputError, match=r"x 64 runs per batch\) needs about 2.75 GiB.*or lower --chunk-size"):
+        run_campaign(c, tmp_path / "s", workers=0, progress=False)
+    assert list(tmp_path.iterdir()) == []
