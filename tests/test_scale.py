@@ -33,7 +33,9 @@ def test_substeps_are_a_compiled_loop_not_unrolled():
         spec = LoopSpec(dt_sample=1e-3, substeps=n, n_blocks=1, save_every=1)
         return len(jax.make_jaxpr(lambda x: _substeps(p, spec, 0.0, x, plant_input()))(x).eqns)
 
-    assert size(2) == size(1000) == size(10**6)  # the program does not grow with the substeps
+    n2 = size(2)
+    assert size(20) == n2  # the program does not grow with the substeps
+    assert size(10**6) == n2
 
 
 def test_substeps_agree_with_single_steps():
