@@ -192,7 +192,14 @@ def test_a_damaged_chunk_is_reported_by_name_and_recomputed_on_resume(finished, 
     assert summary.chunks_computed == 1 and summary.chunks_skipped == 1
     assert [r.split(":")[0] for r in summary.repaired] == [file]
     assert_identical(finished, copy)
-    _report(copy, tmp_path / "r")
+    paths = _report(copy, tmp_path / "r")
+    html = paths["report"].read_text()
+    assert "<h2>Statuses</h2>" in html and "hit the ground: altitude below 0 m" in html
+    import pandas as pd
+
+    success = pd.read_csv(paths["success"])
+    assert {"nonfinite_state", "diverged", "ground", "below_atmosphere"} <= set(success.columns)
+    assert success.loc[0, "runs"] == 6
 
 
 def _flip_byte(path: Path):

@@ -196,6 +196,9 @@ def campaign_run(
     except InputError as exc:
         _fail(str(exc))
     total = summary.runs * len(summary.controllers)
+    if summary.repaired:
+        console.print(f"[yellow]damaged chunk files found and recomputed: {', '.join(summary.repaired)}[/]",
+                      highlight=False)
     console.print(f"{summary.chunks_computed} chunk(s) computed, {summary.chunks_skipped} already in the store, "
                   f"{summary.wall_s:.1f} s; {summary.completed}/{total} runs completed, "
                   f"{summary.successes}/{total} met the criteria; store: {summary.store}")

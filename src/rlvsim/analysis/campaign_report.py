@@ -92,6 +92,20 @@ def success_table(ds):
     return pd.DataFrame(rows)
 
 
+def status_table(ds):
+    """Every status (code, name, what it means) with its number of runs per controller."""
+    import pandas as pd
+
+    status = ds["status"].values
+    rows = []
+    for s in Status:
+        row = {"code": int(s), "status": s.name, "meaning": s.description}
+        for ci, ctrl in enumerate(ds["controller"].values):
+            row[f"runs ({ctrl})"] = int((status[ci] == int(s)).sum())
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
 def worst_runs(ds, n: int = 10):
     """The ``n`` worst runs per controller: failed runs first (earliest failure first),
     then by the largest max tracking error over the channels."""
@@ -255,7 +269,8 @@ def write_campaign_report(store_path, out_dir) -> dict[str, Path]:
              f"seed {ds.attrs['seed']}; {done} of {total} runs computed. Metrics over t &ge; "
              f"{ds.attrs['metrics_start_s']:g} s. A run succeeds when it completes"
              + (f" and meets {html.escape(crit_text)}" if crit_text else "") + ".</p>",
-             "<h2>Success rate</h2>", _table_html(success), "<h2>Summary statistics (completed runs)</h2>",
+             "<h2>Success rate</h2>", _table_html(success), "<h2>Statuses</h2>", _table_html(status_table(ds)),
+             "<h2>Summary statistics (completed runs)</h2>",
              _table_html(summary)]
     if env is None:
         parts.append("<p>This store holds metrics only (no histories), so there are no envelopes over time.</p>")
