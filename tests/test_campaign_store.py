@@ -307,3 +307,22 @@ def test_report_and_replay_read_a_read_only_store_and_run_refuses(copy, tmp_path
         assert tree(copy) == before
     finally:
         _set_writable(copy, True)
+
+
+def test_a_writer_in_another_process_holds_the_store(copy):
+    import subprocess
+    import sys
+
+    code = ("import sys; from pathlib import Path; from rlvsim.campaign.store import StoreLock; "
+            "p = Path(sys.argv[1]); StoreLock(p, p / '.rlvsim-lock').acquire(); print('locked', flush=True); "
+            "sys.stdin.read()")
+    proc = subprocess.Popen([sys.executable, "-c", code, str(copy)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                            text=True)
+    try:
+        assert proc.stdout.readline().strip() == "locked"
+        with pytest.raises(InputError, match=rf"another process \(pid {proc.pid}\) is writing this store"):
+            run_campaign(small(runs=6), copy, workers=0, progress=False)
+    finally:
+        proc.stdin.close()
+        proc.wait(timeout=60)
+    assert run_campaign(small(runs=6), copy, workers=0, progress=False).chunks_computed == 0  # released on exit

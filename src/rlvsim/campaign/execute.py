@@ -161,14 +161,13 @@ def _run_into(store, campaign, workers, scheduler, progress, on_chunk, t0) -> Ca
             _run_on_dask(store, pending, runs_of, payload, workers, scheduler, write)
     finally:
         bar.close()
-    ds = store.dataset()
-    status = ds["status"].values
-    summary = CampaignSummary(store=str(store.path), runs=store.runs, controllers=store.controllers,
-                              chunks_computed=written, chunks_skipped=n_all - len(pending),
-                              wall_s=time.perf_counter() - t0, completed=int((status == 0).sum()),
-                              successes=int((ds["success"].values == 1).sum()), repaired=list(store.repaired))
-    ds.close()
-    return summary
+    done = store.done()  # counts from the recorded chunks only (histories are not read)
+    status = np.where(done, store.group["status"][...], -1)
+    success = np.where(done, store.group["success"][...], -1)
+    return CampaignSummary(store=str(store.path), runs=store.runs, controllers=store.controllers,
+                           chunks_computed=written, chunks_skipped=n_all - len(pending),
+                           wall_s=time.perf_counter() - t0, completed=int((status == 0).sum()),
+                           successes=int((success == 1).sum()), repaired=list(store.repaired))
 
 
 def check_campaign_size(campaign: Campaign, chunk_size: int):
