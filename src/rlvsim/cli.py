@@ -40,24 +40,26 @@ def _fail(message: str, code: int = 2):
 def run_command(
     scenario: str = typer.Argument(..., help="Scenario: a TOML path or a shipped name (see `rlvsim list`)."),
     controller: str = typer.Option("cafhc", "--controller", "-c",
-                                   help="Controller: cafhc, afhc, or none (open loop, the scenario's schedule)."),
+                                   help="Controller: a registered name (`rlvsim list`), path/to/file.py:ClassName, "
+                                        "or none (open loop, the scenario's schedule)."),
+    controller_params: Optional[Path] = typer.Option(None, "--controller-params",
+                                                     help="TOML file with the controller's parameters "
+                                                          "(instead of the scenario's [controllers.NAME])."),
     out: Path = typer.Option(Path("results"), "--out", "-o", help="Output folder."),
 ):
     """Simulate a scenario and write DIR/<scenario>_<controller>.nc."""
     from rlvsim.scenario import load_scenario
-    from rlvsim.control.registry import controller_names
     from rlvsim.sim.run import simulate
 
-    if controller not in controller_names():
-        _fail(f"--controller: unknown controller {controller!r}; allowed: {', '.join(controller_names())}")
     try:
         sc = load_scenario(scenario)
-        if controller != "none" and sc.spec.cafhc is None:
-            controller = "none" if sc.spec.open_loop is not None else controller
+        if controller != "none" and not sc.has_reference and sc.spec.open_loop is not None:
+            controller = "none"
         with console.status(f"simulating {sc.name} with {controller} ..."):
-            result = simulate(sc, controller)
+            result = simulate(sc, controller, params=controller_params)
     except InputError as exc:
         _fail(str(exc))
+    controller = result.controller
     path = result.to_netcdf(out / f"{sc.name}_{controller}.nc")
     if controller != "none":
         fig = result.plot()
@@ -72,37 +74,114 @@ def run_command(
 @app.command("reproduce")
 def reproduce_command(
     out: Path = typer.Option(Path("results/paper"), "--out", "-o", help="Output folder."),
+    beyond: bool = typer.Option(True, "--beyond/--paper-only",
+                                help="Also fly the scenarios beyond the paper (the report's last section)."),
 ):
-    """Reproduce the paper: both flight cases with CAFHC and AFHC, Figures 3-8, metrics, report."""
+    """Reproduce the paper: both flight cases with CAFHC and AFHC, Figures 3-8, metrics, report;
+    then the scenarios beyond the paper that make CAFHC's compound parts act."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from rlvsim.analysis.metrics import metrics_table, to_markdown, write_metrics
-    from rlvsim.analysis.plots import paper_figures
-    from rlvsim.analysis.report import write_report
-    from rlvsim.sim.run import simulate
+    from rlvsim.analysis.reproduce import BEYOND_THE_PAPER, CONTROLLERS, PAPER_CASES, reproduce
 
-    runs: dict[str, dict] = {"case1": {}, "case2": {}}
-    jobs = [(case, ctrl) for case in runs for ctrl in ("cafhc", "afhc")]
+    n_runs = len(CONTROLLERS) * (len(PAPER_CASES) + (len(BEYOND_THE_PAPER) if beyond else 0))
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
                   TimeElapsedColumn(), console=console, transient=True) as progress:
-        task = progress.add_task("simulating", total=len(jobs))
-        for case, ctrl in jobs:
-            progress.update(task, description=f"{case} with {ctrl.upper()}")
-            try:
-                result = simulate(case, ctrl)
-            except InputError as exc:
-                _fail(str(exc))
-            result.to_netcdf(out / f"{case}_{ctrl}.nc")
-            runs[case][ctrl] = result.dataset
-            progress.advance(task)
-    figures = paper_figures(runs["case1"], runs["case2"], out)
-    table = metrics_table([ds for case in runs.values() for ds in case.values()])
-    csv_path, md_path = write_metrics(table, out)
-    notes = (Path(__file__).parent / "reproduce_notes.md").read_text()
-    report = write_report(out, [f for f in figures if f.suffix == ".png"], table, notes_md=notes,
-                          title="rlvsim: reproduction of Mao et al., CAFHC vs AFHC")
-    console.print(to_markdown(table))
-    console.print(f"wrote {len(figures)} figure files, {csv_path.name}, {md_path.name} and {report} in {out}")
+        task = progress.add_task("simulating", total=n_runs + 1)
+        started = []
+
+        def step(label: str):
+            if started:
+                progress.advance(task)
+            started.append(label)
+            progress.update(task, description=label)
+
+        try:
+            done = reproduce(out, progress=step, beyond=beyond)
+        except InputError as exc:
+            _fail(str(exc))
+        progress.advance(task)
+    console.print(_summary_table(done["table"], "The paper's cases (errors after 2 s; deflections as commanded)"))
+    if done["comparison"]:
+        cmp = Table(title="Beyond the paper: CAFHC against AFHC", title_justify="left")
+        for col in ("scenario", "CAFHC rms", "AFHC rms", "max tau", "verdict"):
+            cmp.add_column(col, overflow="fold")
+        for r in done["comparison"]:
+            cmp.add_row(r["scenario"], f"{r['cafhc_rms_sum_deg']:.3g}", f"{r['afhc_rms_sum_deg']:.3g}",
+                        f"{r['tau_max']:.2g}", r["verdict"])
+        console.print(cmp)
+    claims = Table(title="The paper's claims", title_justify="left")
+    for col in ("claim", "rlvsim", "verdict"):
+        claims.add_column(col, overflow="fold")
+    for r in done["claims"]:
+        claims.add_row(r["claim"], r["rlvsim"], r["verdict"])
+    console.print(claims)
+    console.print(f"wrote {len(done['figures'])} figure files, {done['metrics_csv'].name}, {done['metrics_md'].name} "
+                  f"and {done['report']} in {out}")
+
+
+def _summary_table(table, title: str) -> Table:
+    """A compact rich table of a metrics DataFrame: one row per case, controller and channel."""
+    t = Table(title=title, title_justify="left")
+    for col in ("case", "ctrl", "channel", "max err", "rms err", "max cmd", "beyond limit (s)"):
+        t.add_column(col, justify="left" if col in ("case", "ctrl", "channel") else "right", overflow="fold")
+    for r in table.itertuples(index=False):
+        t.add_row(r.case, r.controller.upper(), r.channel, f"{r.max_abs_error_deg:.3g}", f"{r.rms_error_deg:.3g}",
+                  f"{r.max_abs_deflection_command_deg:.3g}", f"{r.time_command_beyond_limit_s:.3g}")
+    return t
+
+
+@app.command("compare")
+def compare_command(
+    scenarios: list[str] = typer.Argument(..., help="Scenarios: shipped names or TOML paths."),
+    controllers: str = typer.Option("cafhc,afhc", "--controllers", "-c",
+                                    help="Comma-separated controllers: registered names or path/to/file.py:ClassName."),
+    out: Path = typer.Option(Path("results/compare"), "--out", "-o", help="Output folder."),
+    t_start: float = typer.Option(2.0, "--t-start", help="Start of the metrics window (s)."),
+):
+    """Fly every scenario with every controller; standard metrics, overlay figures, report."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from rlvsim.analysis.compare import compare
+
+    names = [c.strip() for c in controllers.split(",") if c.strip()]
+    if not names:
+        _fail("--controllers: give one or more controllers, comma-separated")
+    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                  TimeElapsedColumn(), console=console, transient=True) as progress:
+        task = progress.add_task("simulating", total=len(scenarios) * len(names) + 1)
+        started = []
+
+        def step(label: str):
+            if started:
+                progress.advance(task)
+            started.append(label)
+            progress.update(task, description=label)
+
+        try:
+            done = compare(scenarios, names, out=out, t_start=t_start, progress=step)
+        except InputError as exc:
+            _fail(str(exc))
+        progress.advance(task)
+    from rich import box
+
+    m = done.metrics
+    cols = (("controller", "ctrl"), ("channel", "ch"), ("iae", "IAE"), ("max_abs_error", "max"),
+            ("rms_error", "rms"), ("settling_time", "t_s"), ("overshoot", "OS%"), ("total_variation", "TV"),
+            ("time_at_limit", "t_lim"))
+    for scenario in dict.fromkeys(m["scenario"]):
+        table = Table(title=f"{scenario}: errors (deg, deg s) after {t_start:g} s, settling (s), overshoot (%), "
+                            "commanded-deflection variation (deg), time at limit (s)",
+                      title_justify="left", box=box.SIMPLE, padding=(0, 1))
+        for key, head in cols:
+            table.add_column(head, justify="left" if key in ("controller", "channel") else "right", no_wrap=True)
+        for r in m[m["scenario"] == scenario].itertuples(index=False):
+            row = []
+            for key, _ in cols:
+                v = getattr(r, key)
+                row.append(v if isinstance(v, str) else ("n/a" if not np.isfinite(v) else f"{v:.3g}"))
+            table.add_row(*row)
+        console.print(table)
+    console.print(f"wrote {len(done.files)} files (runs, metrics.csv, metrics.md, figures, report.html) in {out}")
 
 
 @app.command("list")
@@ -113,6 +192,10 @@ def list_command():
 
     console.print("[bold]vehicles:[/] " + ", ".join(available_vehicles()))
     console.print("[bold]scenarios:[/] " + ", ".join(shipped_scenarios()))
+    from rlvsim.control.registry import controller_names
+
+    console.print("[bold]controllers:[/] " + ", ".join(controller_names())
+                  + " (or path/to/file.py:ClassName)")
     console.print("[bold]NESC check cases:[/] nesc_case_01 .. nesc_case_10 (`rlvsim verify nesc`)")
     from rlvsim.campaign.spec import shipped_campaigns
 

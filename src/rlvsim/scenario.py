@@ -17,6 +17,7 @@ import jax.numpy as jnp
 from pydantic import model_validator
 
 from rlvsim.config import InputError, Q, QList, QVec, Strict, load_toml, resolve_shipped, shipped_names, validate
+from rlvsim.control.reference import ReferenceProfile, ReferenceSection, reference_from_sine_command
 from rlvsim.control.setup import (
     CafhcSection,
     CommandSection,
@@ -136,6 +137,37 @@ class OpenLoopSection(Strict):
         return jnp.asarray(self.times), jnp.asarray(list(zip(*cols)), dtype=float)
 
 
+def _aero_factors_section():
+    """``[plant.aero_factors]``: one optional factor per aerodynamic derivative of the vehicle."""
+    from pydantic import create_model
+
+    from rlvsim.vehicle.model import AERO_COEFFICIENTS
+
+    fields = {name: (Q("dimensionless", ge=-10, le=10), None) for name in AERO_COEFFICIENTS}
+    return create_model("AeroFactorsSection", __base__=Strict, **fields)
+
+
+AeroFactorsSection = _aero_factors_section()
+
+
+class PlantActuatorsSection(Strict):
+    """Actuators of the plant that differ from the vehicle file's (the controllers model
+    none): per surface (aileron, elevator, rudder)."""
+
+    time_constant: QVec("time", 3, ge=0, le=10) = None
+    rate_limit: QVec("angular_rate", 3, gt=0) = None
+    position_limit: QVec("angle", 3, gt=0, le=math.pi / 2) = None
+
+
+class PlantSection(Strict):
+    """How the flown plant differs from the vehicle file, which stays the controllers'
+    nominal model: ``aero_factors`` multiply the plant's derivatives (``Cm_alpha = 1.5``
+    flies 1.5 Cm_alpha); ``actuators`` replace the plant's actuator lag and limits."""
+
+    aero_factors: AeroFactorsSection = None
+    actuators: PlantActuatorsSection = None
+
+
 class ScenarioFile(Strict):
     scenario: ScenarioInfo
     earth: EarthSection = EarthSection()
@@ -150,6 +182,19 @@ class ScenarioFile(Strict):
     disturbance: DisturbanceSection | None = None
     measurement: MeasurementSection | None = None
     cafhc: CafhcSection | None = None
+    plant: PlantSection | None = None
+    #: the attitude reference handed to every controller (control/reference.py); absent:
+    #: the sines of ``[command.*]``
+    reference: ReferenceSection | None = None
+    #: ``[controllers.<name>]``: each controller's own parameters (validated by that controller)
+    controllers: dict[str, dict] | None = None
+
+    @model_validator(mode="after")
+    def _one_reference(self):
+        if self.reference is not None and "command" in self.model_fields_set:
+            raise ValueError("reference: give the attitude reference either as [reference] or as [command.*], "
+                             "not both")
+        return self
 
 
 class Scenario:
@@ -187,11 +232,24 @@ class Scenario:
         when ``perturbed`` (docs/paper-notes.md)."""
         vehicle = self.vehicle
         pert = self.spec.perturbation if perturbed else None
+        if perturbed and self.spec.plant is not None:
+            vehicle = mismatched_vehicle(vehicle, self.spec.plant)
         if pert is not None and pert.mode == "aero_scale":
             vehicle = scaled_moment_aero(vehicle, pert.f_scale, pert.g_scale)
         return PlantParams(earth=self.earth(), wind=self.wind(), vehicle=vehicle,
                            density_scale=self.spec.atmosphere.density_scale,
                            perturbation=perturbation_of(pert, self.spec.disturbance) if perturbed else None)
+
+    def reference_params(self) -> ReferenceProfile:
+        """The attitude reference: ``[reference]``, else the sines of ``[command.*]``."""
+        if self.spec.reference is not None:
+            return self.spec.reference.params()
+        return reference_from_sine_command(self.spec.command.params())
+
+    @property
+    def has_reference(self) -> bool:
+        """Whether the file states an attitude reference (``[reference]`` or ``[command.*]``)."""
+        return self.spec.reference is not None or "command" in self.spec.model_fields_set
 
     def initial_state(self) -> PlantState:
         i = self.spec.initial
@@ -204,6 +262,22 @@ class Scenario:
 
 # one compiled program instead of a hundred eager operations (each compiled on its own)
 _initial_state_jit = jax.jit(initial_state, static_argnames=("body_rates_relative_to",))
+
+
+def mismatched_vehicle(vehicle: Vehicle, plant: PlantSection) -> Vehicle:
+    """The vehicle that the plant flies: ``plant.aero_factors`` applied to its
+    derivatives and ``plant.actuators`` replacing its actuators' lag and limits."""
+    from rlvsim._pytree import replace
+
+    if plant.aero_factors is not None:
+        a = vehicle.aero
+        factors = {k: f for k, f in plant.aero_factors.model_dump().items() if f is not None}
+        vehicle = replace(vehicle, aero=replace(a, **{k: getattr(a, k) * f for k, f in factors.items()}))
+    if plant.actuators is not None:
+        act = vehicle.actuators
+        changes = {k: jnp.asarray(v) for k, v in plant.actuators.model_dump().items() if v is not None}
+        vehicle = replace(vehicle, actuators=replace(act, **changes))
+    return vehicle
 
 
 def scaled_moment_aero(vehicle: Vehicle, f_scale, g_scale) -> Vehicle:

@@ -139,10 +139,13 @@ class CampaignKernel:
         self.controller_name = controller
         sc = campaign.scenario
         self.ctrl, self.cparams = controller_params(sc, controller)
+        self.rparams = sc.reference_params()
         self.spec = closed_loop_spec(sc)
         self.base = base_inputs(sc, with_perturbation=_needs_perturbation(campaign))
         self.sensor, self.sparams = sensor_of(sc.spec.measurement, self.spec.dt_sample)
-        self.deflection_limit_deg = float(np.degrees(np.max(np.asarray(sc.vehicle.actuators.position_limit))))
+        # the plant's limits (a scenario's [plant.actuators] may differ from the vehicle file)
+        self.deflection_limit_deg = float(np.degrees(np.max(np.asarray(
+            self.base.plant.vehicle.actuators.position_limit))))
         self._fn = jax.jit(jax.vmap(self._one))
 
     def _one(self, values, run_index):
@@ -156,7 +159,7 @@ class CampaignKernel:
             sparams = replace(self.sparams, seed=self.sparams.seed + run_index)
             s0 = self.sensor.init(sparams, meas0)
         carry, recs = run_loop(p, x0, self.ctrl, self.cparams, c0, self.spec, sensor=self.sensor,
-                               sparams=sparams, s0=s0)
+                               sparams=sparams, s0=s0, rparams=self.rparams)
         t, meas, _u, info, ok = recs
         n_reg = getattr(carry.c, "n_regularised", jnp.asarray(0))
         return {"status": carry.status, "t_fail": carry.t_fail, "n_regularised": n_reg, "t": t, "ok": ok,
