@@ -15,7 +15,7 @@ import math
 import os
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -77,6 +77,7 @@ class CampaignSummary:
     wall_s: float
     completed: int
     successes: int
+    repaired: list[str] = field(default_factory=list)  # damaged chunk files found (and recomputed)
 
 
 class _Progress:
@@ -125,7 +126,15 @@ def run_campaign(campaign: Campaign, store_path, *, workers: int | None = None, 
         raise InputError(f"--chunk-size: {requested} is out of range; allowed: >= 1")
     if workers is not None and workers < 0:
         raise InputError(f"--workers: {workers} is out of range; allowed: >= 0 (0: in this process)")
+    check_campaign_size(campaign, requested)
     store = CampaignStore.open_or_create(store_path, campaign, requested)
+    try:
+        return _run_into(store, campaign, workers, scheduler, progress, on_chunk, t0)
+    finally:
+        store.close()
+
+
+def _run_into(store, campaign, workers, scheduler, progress, on_chunk, t0) -> CampaignSummary:
     pending = store.pending()
     n_all = len(store.controllers) * store.n_chunks()
     runs_of = {k: store.chunk_runs(k) for _, k in pending}
@@ -152,14 +161,24 @@ def run_campaign(campaign: Campaign, store_path, *, workers: int | None = None, 
             _run_on_dask(store, pending, runs_of, payload, workers, scheduler, write)
     finally:
         bar.close()
-    ds = store.dataset()
-    status = ds["status"].values
-    summary = CampaignSummary(store=str(store.path), runs=store.runs, controllers=store.controllers,
-                              chunks_computed=written, chunks_skipped=n_all - len(pending),
-                              wall_s=time.perf_counter() - t0, completed=int((status == 0).sum()),
-                              successes=int((ds["success"].values == 1).sum()))
-    ds.close()
-    return summary
+    done = store.done()  # counts from the recorded chunks only (histories are not read)
+    status = np.where(done, store.group["status"][...], -1)
+    success = np.where(done, store.group["success"][...], -1)
+    return CampaignSummary(store=str(store.path), runs=store.runs, controllers=store.controllers,
+                           chunks_computed=written, chunks_skipped=n_all - len(pending),
+                           wall_s=time.perf_counter() - t0, completed=int((status == 0).sum()),
+                           successes=int((success == 1).sum()), repaired=list(store.repaired))
+
+
+def check_campaign_size(campaign: Campaign, chunk_size: int):
+    """Refuse, before any file is written, a campaign whose runs take too many steps or
+    whose batches' histories do not fit in memory (``rlvsim.sim.run``)."""
+    from rlvsim.campaign.kernel import MIN_LANES
+    from rlvsim.sim.run import check_history_memory, closed_loop_spec
+
+    spec = closed_loop_spec(campaign.scenario)
+    check_history_memory(campaign.scenario, spec, lanes=max(min(chunk_size, campaign.runs), MIN_LANES),
+                         batch_hint=", or lower --chunk-size")
 
 
 #: XLA settings of the local workers: one thread each (a worker per core; XLA's own
@@ -181,8 +200,10 @@ def _run_on_dask(store, pending, runs_of, payload, workers, scheduler, write):
     cluster = None
     if scheduler is None:
         n = workers if workers is not None else (os.cpu_count() or 1)
+        # bound to the loopback interface: the scheduler and workers unpickle what they receive,
+        # so no other machine may reach them (docs/campaigns.md, Security)
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                               silence_logs=40, env=worker_environment())
+                               host="127.0.0.1", silence_logs=40, env=worker_environment())
         client = Client(cluster)
     else:
         try:
