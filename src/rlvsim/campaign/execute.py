@@ -218,9 +218,11 @@ def _run_on_dask(store, pending, runs_of, payload, workers, scheduler, write):
                                 key=f"rlvsim-chunk-{store.attrs['fingerprint'][:16]}-{c}-{k}", retries=3,
                                 pure=False)
             futures[fut.key] = (fut, c, k)
-        for fut in as_completed([f for f, _, _ in futures.values()]):
+        # results come with the futures (gathered by as_completed's own client): no Future.result()
+        # from this thread, which can meet an event loop of another Client in the same process
+        for fut, result in as_completed([f for f, _, _ in futures.values()], with_results=True):
             _, c, k = futures.pop(fut.key)
-            write(c, k, fut.result())
+            write(c, k, result)
             fut.release()
     finally:
         client.close()
