@@ -72,7 +72,7 @@ def test_out_of_range_values():
     msg = _scenario_error(lambda d: d["initial"].update(altitude={"value": 2000.0, "unit": "km"}))
     assert "initial.altitude: 2000.0 km is out of range; allowed: >= -5000 and <= 1e+06 m" in msg
     msg = _scenario_error(lambda d: d["simulation"].update(step={"value": 0.0, "unit": "s"}))
-    assert "simulation.step: 0.0 s is out of range; allowed: > 0 and <= 1 s" in msg
+    assert "simulation.step: 0.0 s is out of range; allowed: >= 1e-06 and <= 1 s" in msg
     msg = _scenario_error(lambda d: d["simulation"].update(step={"value": 0.003, "unit": "s"}))
     assert "\n  simulation.duration: must be a whole multiple (>= 1) of simulation.step" in msg
 

@@ -14,9 +14,11 @@ from typing import Literal
 
 import jax
 import jax.numpy as jnp
-from pydantic import model_validator
+import numpy as np
+from pydantic import field_validator, model_validator
 
-from rlvsim.config import InputError, Q, QList, QVec, Strict, load_toml, resolve_shipped, shipped_names, validate
+from rlvsim.config import (InputError, Q, QList, QVec, Strict, check_name, load_toml, resolve_reference,
+                           resolve_shipped, shipped_names, validate)
 from rlvsim.control.setup import (
     CafhcSection,
     CommandSection,
@@ -31,7 +33,7 @@ from rlvsim.dynamics.rigid_body import PlantParams, PlantState
 from rlvsim.environment import atmosphere as atm
 from rlvsim.environment.earth import EarthModel, flat_earth, round_earth, wgs84
 from rlvsim.environment.wind import WindProfile, calm, wind_profile
-from rlvsim.vehicle.model import Vehicle, load_vehicle
+from rlvsim.vehicle.model import SURFACES, Vehicle, load_vehicle
 
 
 class ScenarioInfo(Strict):
@@ -39,16 +41,26 @@ class ScenarioInfo(Strict):
     description: str = ""
     vehicle: str
 
+    _name = field_validator("name")(check_name)
+
+    @field_validator("vehicle")
+    @classmethod
+    def _vehicle(cls, v):
+        if not 1 <= len(v) <= 4096 or "\x00" in v:
+            raise ValueError(f"{len(v)} characters or a NUL; allowed: a shipped vehicle name or a path to a "
+                             "TOML file (1..4096 characters)")
+        return v
+
 
 class EarthSection(Strict):
     model: Literal["flat", "round", "round_rotating", "wgs84"] = "flat"
-    g0: Q("acceleration", gt=0) = 9.80665
-    radius: Q("length", gt=1e6) = 20902255.199 * 0.3048
+    g0: Q("acceleration", gt=0, le=1000) = 9.80665
+    radius: Q("length", gt=1e6, le=1e9) = 20902255.199 * 0.3048
 
 
 class AtmosphereSection(Strict):
     model: Literal["us76"] = "us76"
-    density_scale: Q("dimensionless", gt=0) = 1.0
+    density_scale: Q("dimensionless", gt=0, le=1000) = 1.0
 
 
 class WindSection(Strict):
@@ -93,13 +105,24 @@ class InitialSection(Strict):
         return self
 
 
+#: limits of one run: integration steps, and recorded samples (memory: about 1 kB each)
+MAX_STEPS = 100_000_000
+MAX_RECORDS = 1_000_000
+
+
 class SimulationSection(Strict):
     duration: Q("time", gt=0, le=1e5)
-    step: Q("time", gt=0, le=1.0) = 0.001
+    step: Q("time", ge=1e-6, le=1.0) = 0.001
     output_interval: Q("time", gt=0) = 0.01
 
     @model_validator(mode="after")
     def _multiples(self):
+        if self.duration / self.step > MAX_STEPS:
+            raise ValueError(f"simulation.step: {self.duration / self.step:.3g} steps of {self.step:g} s in "
+                             f"{self.duration:g} s; allowed: at most {MAX_STEPS:g} steps per run")
+        if self.duration / self.output_interval > MAX_RECORDS:
+            raise ValueError(f"simulation.output_interval: {self.duration / self.output_interval:.3g} recorded "
+                             f"samples; allowed: at most {MAX_RECORDS:g} per run (a longer interval)")
         for name, value in (("duration", self.duration), ("output_interval", self.output_interval)):
             k = value / self.step
             if abs(k - round(k)) > 1e-6 * max(1.0, k) or round(k) < 1:
@@ -151,6 +174,27 @@ class ScenarioFile(Strict):
     measurement: MeasurementSection | None = None
     cafhc: CafhcSection | None = None
 
+    @model_validator(mode="after")
+    def _closed_loop_timing(self):
+        """The controller's sample period fits the step and the output interval (closed loop only)."""
+        if self.cafhc is None:
+            return self
+        s, dt = self.simulation, 1.0 / self.controller.sample_rate
+        for field, k, what in (("controller.sample_rate", dt / s.step,
+                                "the sample period must be a whole multiple of simulation.step"),
+                               ("simulation.output_interval", s.output_interval / dt,
+                                "must be a whole multiple of the controller's sample period")):
+            if abs(k - round(k)) > 1e-6 * max(1.0, k) or round(k) < 1:
+                raise ValueError(f"{field}: {what} (sample period {dt:g} s, step {s.step:g} s, output interval "
+                                 f"{s.output_interval:g} s)")
+        m = self.measurement
+        if m is not None and m.delay > 0:
+            k = m.delay / dt
+            if abs(k - round(k)) > 1e-6:
+                raise ValueError(f"measurement.delay: {m.delay:g} s; allowed: a whole number of controller "
+                                 f"samples ({dt:g} s)")
+        return self
+
 
 class Scenario:
     """A validated scenario with its vehicle loaded; builds the engine's inputs."""
@@ -159,8 +203,15 @@ class Scenario:
         self.spec = spec
         self.source = source
         self.base_dir = base_dir
-        self.vehicle: Vehicle = _load_vehicle_for(spec.scenario.vehicle, base_dir)
+        self.vehicle: Vehicle = _load_vehicle_for(spec.scenario.vehicle, base_dir, source)
         self.vehicle_name = Path(spec.scenario.vehicle).stem
+        tau = np.asarray(self.vehicle.actuators.time_constant)
+        step = spec.simulation.step
+        for i, t in enumerate(tau):
+            if 0.0 < t < step / 2:
+                raise InputError.at(source, "simulation.step", f"{step:g} s is too long for the {SURFACES[i]} "
+                                    f"actuator's time constant {t:g} s of the vehicle; allowed: a step <= 2 x "
+                                    "each non-zero actuator time constant (a stable RK4 step)")
 
     @property
     def name(self) -> str:
@@ -223,15 +274,9 @@ def scaled_moment_aero(vehicle: Vehicle, f_scale, g_scale) -> Vehicle:
     return replace(vehicle, aero=replace(a, **changes))
 
 
-def _load_vehicle_for(name: str, base_dir: Path | None) -> Vehicle:
-    if base_dir is not None and (name.endswith(".toml")):
-        candidate = (base_dir / name)
-        if candidate.is_file():
-            return load_vehicle(candidate)
-    try:
-        return load_vehicle(name)
-    except InputError as exc:
-        raise InputError(f"scenario.vehicle: {exc}") from None
+def _load_vehicle_for(name: str, base_dir: Path | None, source: str = "scenario") -> Vehicle:
+    """The scenario's vehicle: a shipped name, or a path relative to the scenario's folder only."""
+    return load_vehicle(resolve_reference(name, base_dir, ("vehicle/data",), "vehicle", source, "scenario.vehicle"))
 
 
 def shipped_scenarios() -> list[str]:

@@ -13,7 +13,7 @@ from typing import Literal
 
 import jax.numpy as jnp
 import numpy as np
-from pydantic import model_validator
+from pydantic import Field, model_validator
 
 from rlvsim.config import InputError, Q, QVec, Strict
 from rlvsim.control.cafhc import AdaptiveGains
@@ -65,19 +65,23 @@ class MeasurementSection(Strict):
     attitude_noise_std: QVec("angle", 3, ge=0) = (0.0, 0.0, 0.0)
     rate_noise_std: QVec("angular_rate", 3, ge=0) = (0.0, 0.0, 0.0)
     delay: Q("time", ge=0, le=1.0) = 0.0
-    seed: int = 0
+    seed: int = Field(default=0, ge=0, le=2**63 - 1)  # a JAX PRNG key of a 64-bit seed
 
 
 def _vec3_or_scalar(dim, **kw):
     return QVec(dim, 3, **kw)
 
 
+#: ranges of the Riccati set-up's inputs in which eq. (26) is well-posed in float64
+RICCATI_RANGE = {"k": (1e-3, 1e4), "rho": (1e-3, 1e3), "r": (1e-6, 1e6), "Q": (1e-6, 1e6)}
+
+
 class CafhcSection(Strict):
-    k1: QVec("per_second", 3) = (5.0, 5.0, 5.0)
-    k2: QVec("per_second2", 3) = (40.0, 25.0, 30.0)
-    rho: QVec("dimensionless", 3, gt=0) = (0.2, 0.2, 0.2)
-    r: QVec("dimensionless", 3, gt=0) = None
-    Q_diagonal: QVec("dimensionless", 2, gt=0) = (1.0, 1.0)
+    k1: QVec("per_second", 3, le=RICCATI_RANGE["k"][1]) = (5.0, 5.0, 5.0)
+    k2: QVec("per_second2", 3, le=RICCATI_RANGE["k"][1]) = (40.0, 25.0, 30.0)
+    rho: QVec("dimensionless", 3, ge=RICCATI_RANGE["rho"][0], le=RICCATI_RANGE["rho"][1]) = (0.2, 0.2, 0.2)
+    r: QVec("dimensionless", 3, ge=RICCATI_RANGE["r"][0], le=RICCATI_RANGE["r"][1]) = None
+    Q_diagonal: QVec("dimensionless", 2, ge=RICCATI_RANGE["Q"][0], le=RICCATI_RANGE["Q"][1]) = (1.0, 1.0)
     beta: QVec("dimensionless", 3, ge=0) = (1.0, 1.0, 1.0)
     alpha_F: QVec("per_second", 3, gt=0) = (12.0, 10.0, 12.0)
     gamma_f: QVec("dimensionless", 3, ge=0) = (100.0, 100.0, 90.0)
@@ -99,15 +103,28 @@ class CafhcSection(Strict):
 
     @model_validator(mode="after")
     def _checks(self):
+        lo = RICCATI_RANGE["k"][0]
         for i, (k1, k2) in enumerate(zip(self.k1, self.k2)):
             if not (k1 > 0 and k2 > 0):
                 raise ValueError(f"cafhc.k1, cafhc.k2: p(s) = s^2 + k1 s + k2 must be Hurwitz; channel {i}: "
                                  f"k1 = {k1:g}, k2 = {k2:g}; allowed: k1 > 0 and k2 > 0")
+            if not (k1 >= lo and k2 >= lo):
+                raise ValueError(f"cafhc.k1, cafhc.k2: channel {i}: k1 = {k1:g}, k2 = {k2:g}; allowed: "
+                                 f"{lo:g}..{RICCATI_RANGE['k'][1]:g} (a well-posed Riccati set-up)")
         if not self.Rx > self.R0:
             raise ValueError(f"cafhc.R0: must be smaller than cafhc.Rx (got R0 = {math.degrees(self.R0):g} deg, "
                              f"Rx = {math.degrees(self.Rx):g} deg); allowed: 0 <= R0 < Rx")
         if not 1 <= self.fuzzy_sets <= 15:
             raise ValueError(f"cafhc.fuzzy_sets: {self.fuzzy_sets} is out of range; allowed: 1..15 per input")
+        r = self.r if self.r is not None else tuple(2 * rho**2 for rho in self.rho)
+        for i in range(3):  # the set-up's solve (eq. 26), before anything is computed
+            A, B = error_dynamics(self.k1[i], self.k2[i])
+            try:
+                solve_tracking_riccati(A, B, np.diag(self.Q_diagonal), self.rho[i], r[i])
+            except (ValueError, np.linalg.LinAlgError, FloatingPointError) as exc:
+                text = str(exc).removeprefix("solve_tracking_riccati: ")
+                raise ValueError(f"cafhc.rho, cafhc.r: channel {i}: {text}; allowed: rho, r, Q_diagonal for which "
+                                 "eq. (26) has a symmetric positive definite solution") from None
         return self
 
 
@@ -122,7 +139,10 @@ def gains_of(c: CafhcSection) -> AdaptiveGains:
     PB = []
     for i in range(3):
         A, B = error_dynamics(c.k1[i], c.k2[i])
-        sol = solve_tracking_riccati(A, B, np.diag(c.Q_diagonal), c.rho[i], r[i])
+        try:
+            sol = solve_tracking_riccati(A, B, np.diag(c.Q_diagonal), c.rho[i], r[i])
+        except ValueError as exc:  # the schema solved it already; kept for sections built in code
+            raise InputError(f"cafhc.rho, cafhc.r: channel {i}: {exc}") from None
         PB.append((sol.P @ B)[:, 0])
     v = lambda t: jnp.asarray(t, dtype=float)  # noqa: E731
     return AdaptiveGains(k1=v(c.k1), k2=v(c.k2), PB=jnp.asarray(np.array(PB)), r=v(r), beta=v(c.beta),

@@ -29,7 +29,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from rlvsim._pytree import pytree_dataclass
-from rlvsim.config import InputError, Q, Strict, load_toml, validate
+from pydantic import field_validator
+
+from rlvsim.config import InputError, Q, Strict, _is_file, check_name, load_toml, shipped_path, show, validate
 
 AERO_COEFFICIENTS = {
     # name: (dimension of the unit in the file, description)
@@ -180,6 +182,8 @@ class VehicleInfo(Strict):
     description: str = ""
     source: str = ""
 
+    _name = field_validator("name")(check_name)
+
 
 class VehicleFile(Strict):
     vehicle: VehicleInfo
@@ -194,18 +198,42 @@ def inertia_tensor(Jxx, Jyy, Jzz, Jxy=0.0, Jxz=0.0, Jyz=0.0) -> np.ndarray:
     return np.array([[Jxx, -Jxy, -Jxz], [-Jxy, Jyy, -Jyz], [-Jxz, -Jyz, Jzz]], dtype=float)
 
 
-def vehicle_from_file_model(f: VehicleFile) -> Vehicle:
+def principal_moments(J) -> np.ndarray | None:
+    """The eigenvalues of a symmetric 3x3 tensor, ascending; None when it is not finite.
+
+    Solved on the tensor scaled by its largest entry, so no magnitude overflows."""
+    J = np.asarray(J, dtype=float)
+    if not np.all(np.isfinite(J)):
+        return None
+    scale = float(np.abs(J).max())
+    if scale == 0.0:
+        return np.zeros(3)
+    eig = np.linalg.eigvalsh(J / scale)
+    return eig * scale if np.all(np.isfinite(eig * scale)) else None
+
+
+def inertia_problem(J) -> str | None:
+    """Why an inertia tensor is not physical (None: it is): positive definite, triangle inequality."""
+    J = np.asarray(J, dtype=float)
+    eig = principal_moments(J)
+    if eig is None:
+        return "the inertia tensor is not finite"
+    top = float(np.abs(J).max())
+    if eig.min() <= 1e-12 * top:
+        return (f"the inertia tensor is not positive definite (eigenvalues {[float(f'{e:.6g}') for e in eig]} "
+                "kg*m2); |Jxz| etc. must be small enough that all are > 0")
+    if not (eig / top).sum() - 2 * (eig / top).max() >= -1e-9 * (eig / top).sum():
+        return (f"the principal moments {[float(f'{e:.6g}') for e in eig]} kg*m2 violate the triangle inequality "
+                "(each must be <= the sum of the other two)")
+    return None
+
+
+def vehicle_from_file_model(f: VehicleFile, source: str = "vehicle") -> Vehicle:
     m = f.mass_properties
     J = inertia_tensor(m.Jxx, m.Jyy, m.Jzz, m.Jxy, m.Jxz, m.Jyz)
-    eig = np.linalg.eigvalsh(J)
-    if eig.min() <= 0:
-        raise InputError(
-            f"vehicle {f.vehicle.name!r}: mass_properties (Jxx, Jyy, Jzz, Jxy, Jxz, Jyz): the inertia tensor is not positive definite "
-            f"(eigenvalues {eig.round(6).tolist()} kg*m2); |Jxz| etc. must be small enough that all are > 0")
-    if not (eig.sum() - 2 * eig.max() >= -1e-9 * eig.sum()):
-        raise InputError(
-            f"vehicle {f.vehicle.name!r}: mass_properties (Jxx, Jyy, Jzz, Jxy, Jxz, Jyz): the principal moments {eig.round(6).tolist()} kg*m2 "
-            "violate the triangle inequality (each must be <= the sum of the other two)")
+    problem = inertia_problem(J)
+    if problem is not None:
+        raise InputError.at(source, "mass_properties (Jxx, Jyy, Jzz, Jxy, Jxz, Jyz)", problem)
     aero_fields = f.aerodynamics.model_dump()
     aero = LinearAero(reference_area=f.geometry.reference_area, span=f.geometry.span, chord=f.geometry.chord,
                       **aero_fields)
@@ -233,13 +261,15 @@ def available_vehicles() -> list[str]:
 
 def resolve_vehicle_path(name_or_path: str | Path) -> Path:
     p = Path(name_or_path)
-    if p.suffix == ".toml" and p.is_file():
+    if p.suffix == ".toml" and _is_file(p):
         return p
-    candidate = _data_dir() / f"{name_or_path}.toml"
-    if candidate.is_file():
-        return Path(str(candidate))
-    raise InputError(f"vehicle: {str(name_or_path)!r} is neither a file nor a shipped vehicle; "
-                     f"shipped: {', '.join(available_vehicles())}")
+    candidate = shipped_path(str(name_or_path), ("vehicle/data",))
+    if candidate is not None:
+        return candidate
+    raise InputError(f"vehicle: {show(str(name_or_path))} is neither a file nor a shipped vehicle; "
+                     f"shipped: {', '.join(available_vehicles())}", source="vehicle",
+                     problems=[("", f"{show(str(name_or_path))} is neither a file nor a shipped vehicle; "
+                                    f"allowed: a TOML path or one of {', '.join(available_vehicles())}")])
 
 
 def load_vehicle(name_or_path: str | Path) -> Vehicle:
@@ -249,4 +279,4 @@ def load_vehicle(name_or_path: str | Path) -> Vehicle:
 
 
 def vehicle_from_dict(data: dict, source: str = "vehicle") -> Vehicle:
-    return vehicle_from_file_model(validate(VehicleFile, data, source))
+    return vehicle_from_file_model(validate(VehicleFile, data, source), source=source)
