@@ -17,10 +17,11 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from rlvsim.campaign.targets import TARGETS, targets_text
-from rlvsim.config import InputError, Q, Strict, load_toml, resolve_shipped, shipped_names, validate
+from rlvsim.config import (InputError, Q, Strict, check_name, load_toml, resolve_reference, resolve_shipped, shipped_names,
+                           show, validate)
 from rlvsim.units import UNITS
 from rlvsim.vehicle.model import SURFACES
 
@@ -28,6 +29,8 @@ from rlvsim.vehicle.model import SURFACES
 NORMAL_SPAN = 6.0
 #: the smallest probability mass a truncated normal may keep between its bounds
 MIN_TRUNCATED_MASS = 1e-9
+#: the most history values a store may hold (runs x controllers x samples x 10 series)
+MAX_HISTORY_VALUES = 2_000_000_000
 
 
 class DistributionSpec(Strict):
@@ -124,6 +127,16 @@ class CampaignInfo(Strict):
     chunk_size: int = Field(default=64, ge=1, le=65536)
     duration: Q("time", gt=0, le=1e5) = None
 
+    _name = field_validator("name")(check_name)
+
+    @field_validator("scenario")
+    @classmethod
+    def _scenario(cls, v):
+        if not 1 <= len(v) <= 4096 or "\x00" in v:
+            raise ValueError(f"{len(v)} characters or a NUL; allowed: a shipped scenario name or a path to a "
+                             "TOML file (1..4096 characters)")
+        return v
+
 
 class OutputSection(Strict):
     #: store each run's histories every this many seconds (absent: metrics only)
@@ -175,16 +188,14 @@ class Campaign:
         self.source = source
         self.base_dir = base_dir
         c = spec.campaign
+        if runs is not None and (isinstance(runs, bool) or not isinstance(runs, (int, np.integer))):
+            raise InputError(f"runs: {show(runs)} is not an integer; allowed: 1..10000000")
         self.runs = int(runs) if runs is not None else c.runs
         if not 1 <= self.runs <= 10_000_000:
             raise InputError(f"runs: {self.runs} is out of range; allowed: 1..10000000")
-        scenario_ref = c.scenario
-        if base_dir is not None and scenario_ref.endswith(".toml") and (base_dir / scenario_ref).is_file():
-            scenario_ref = str((base_dir / scenario_ref).resolve())
-        try:
-            self.scenario = load_scenario(scenario_ref)
-        except InputError as exc:
-            raise InputError(f"{source}: campaign.scenario: {exc}") from None
+        scenario_path = resolve_reference(c.scenario, base_dir, ("scenarios", "verify/cases"), "scenario",
+                                          source, "campaign.scenario")
+        self.scenario = load_scenario(scenario_path.resolve())  # its own errors name its file
         self.scenario_path = str(Path(self.scenario.source).resolve())
         if c.duration is not None:
             self.scenario.spec = self.scenario.spec.model_copy(update={
@@ -194,6 +205,12 @@ class Campaign:
             if abs(k - round(k)) > 1e-6 * max(1.0, k):
                 raise InputError(f"{source}: campaign.duration: must be a whole multiple of the scenario's "
                                  f"output interval ({sim.output_interval:g} s)")
+            from rlvsim.scenario import MAX_RECORDS, MAX_STEPS
+
+            if c.duration / sim.step > MAX_STEPS or k > MAX_RECORDS:
+                raise InputError.at(source, "campaign.duration", f"{c.duration:g} s is {c.duration / sim.step:.3g} "
+                                    f"steps and {k:.3g} samples of the scenario; allowed: <= {MAX_STEPS:g} steps "
+                                    f"and <= {MAX_RECORDS:g} samples per run")
         known = controller_names()
         for i, name in enumerate(c.controllers):
             if name not in known or name == "none":
@@ -205,11 +222,24 @@ class Campaign:
             raise InputError(f"{source}: campaign.scenario: {self.scenario.name!r} has no [cafhc] section: "
                              "a campaign flies a closed loop")
         out = spec.output
+        sim = self.scenario.spec.simulation
         if out.history_interval is not None:
-            k = out.history_interval / self.scenario.spec.simulation.output_interval
+            k = out.history_interval / sim.output_interval
             if abs(k - round(k)) > 1e-6 * max(1.0, k) or round(k) < 1:
                 raise InputError(f"{source}: output.history_interval: must be a whole multiple of the scenario's "
-                                 f"output interval ({self.scenario.spec.simulation.output_interval:g} s)")
+                                 f"output interval ({sim.output_interval:g} s)")
+            if out.history_interval > sim.duration:
+                raise InputError.at(source, "output.history_interval", f"{out.history_interval:g} s is longer "
+                                    f"than the run ({sim.duration:g} s); allowed: <= the duration")
+            values = self.runs * len(c.controllers) * (sim.duration / out.history_interval + 1) * 10
+            if values > MAX_HISTORY_VALUES:
+                raise InputError.at(source, "output.history_interval", f"the store would hold {values:.3g} history "
+                                    f"values; allowed: <= {MAX_HISTORY_VALUES:.3g} (a longer interval, fewer "
+                                    "runs, or --metrics-only)")
+        if not out.metrics_start < sim.duration:
+            raise InputError.at(source, "output.metrics_start", f"{out.metrics_start:g} s is not inside the run "
+                                f"(0..{sim.duration:g} s): every metric would be NaN; allowed: "
+                                f"0 <= metrics_start < the duration")
         self.draws: list[Draw] = []
         self._check_dispersions()
         self._check_faults()
@@ -241,14 +271,19 @@ class Campaign:
             if d.mode == "relative" and nominal == 0.0:
                 raise InputError(f"{field}.mode: {d.target} is 0 in the base scenario, so a relative dispersion "
                                  "would not change it; use mode = \"offset\"")
-            lo, hi = (v * factor for v in d.support())
-            ends = [self._value(d.mode, nominal, lo), self._value(d.mode, nominal, hi)]
+            with np.errstate(over="ignore", invalid="ignore"):
+                lo, hi = (v * factor for v in d.support())
+                ends = [self._value(d.mode, nominal, lo), self._value(d.mode, nominal, hi)]
             vmin, vmax = min(ends), max(ends)
-            if vmin < t.low or vmax > t.high:
+            if not (math.isfinite(vmin) and math.isfinite(vmax)):
+                raise InputError(f"{field}: {d.target} would reach {vmin:.6g}..{vmax:.6g} (SI); allowed: finite "
+                                 "values (smaller parameters)")
+            if vmin < t.low or vmax > t.high or (t.low_open and vmin <= t.low):
                 span = "mean +- 6 sigma" if d.distribution == "normal" else "low..high"
+                low = f"> {t.low:.6g}" if t.low_open and t.high == math.inf else f"{t.low:.6g}..{t.high:.6g}"
                 raise InputError(
                     f"{field}: {d.target} would reach {vmin:.6g}..{vmax:.6g} (SI, over {span}); allowed: "
-                    f"{t.low:.6g}..{t.high:.6g}" + ("; use a truncated_normal" if d.distribution == "normal" else ""))
+                    f"{low}" + ("; use a truncated_normal" if d.distribution == "normal" else ""))
             self.draws.append(Draw(d.target, d.unit, factor, d.distribution, si, spec=d))
         self._check_inertia(base)
 
@@ -271,14 +306,19 @@ class Campaign:
                 ranges.append(tuple(self._value(d.mode, nominal, v * factor) for v in d.support()))
         import itertools
 
+        from rlvsim.vehicle.model import inertia_problem
+
+        J0 = np.asarray(base.plant.vehicle.mass.inertia, dtype=float)
         for Jxx, Jyy, Jzz, Jxz in itertools.product(*ranges):
-            J = np.array([[Jxx, 0.0, -Jxz], [0.0, Jyy, 0.0], [-Jxz, 0.0, Jzz]])
-            eig = np.linalg.eigvalsh(J)
-            if eig.min() <= 0 or eig.sum() - 2 * eig.max() < -1e-9 * eig.sum():
+            J = J0.copy()
+            J[0, 0], J[1, 1], J[2, 2] = Jxx, Jyy, Jzz
+            J[0, 2] = J[2, 0] = -Jxz
+            problem = inertia_problem(J)
+            if problem is not None:
                 raise InputError(
                     f"{self.source}: dispersion of vehicle.mass.Jxx..Jxz: at Jxx={Jxx:.6g}, Jyy={Jyy:.6g}, "
-                    f"Jzz={Jzz:.6g}, Jxz={Jxz:.6g} kg*m2 the inertia tensor is not physical (principal moments "
-                    f"{np.round(eig, 3).tolist()}); narrow the dispersions")
+                    f"Jzz={Jzz:.6g}, Jxz={Jxz:.6g} kg*m2 the inertia tensor is not physical ({problem}); "
+                    "allowed: narrower dispersions")
 
     def _check_faults(self):
         surfaces = set()

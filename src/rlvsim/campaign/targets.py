@@ -77,10 +77,11 @@ class Target:
     name: str
     dimension: str  # a key of rlvsim.units.UNITS
     description: str
-    low: float  # allowed range of the value (SI), closed
+    low: float  # allowed range of the value (SI), closed (``low`` open when ``low_open``)
     high: float
     get: Callable[[RunInputs], Any]
     set: Callable[[RunInputs, Any], RunInputs]
+    low_open: bool = False  # a mass, a moment of inertia, a density factor must stay > 0
 
 
 def _aero(name):
@@ -132,12 +133,18 @@ def _density():
             lambda r, v: replace(r, plant=replace(r.plant, density_scale=v)))
 
 
+#: targets whose value must stay strictly positive
+POSITIVE = ("vehicle.mass.mass", "vehicle.mass.Jxx", "vehicle.mass.Jyy", "vehicle.mass.Jzz",
+            "atmosphere.density_scale")
+
+
 def _build() -> dict[str, Target]:
     inf = math.inf
     out: dict[str, Target] = {}
 
     def add(name, dimension, description, low, high, accessors):
-        out[name] = Target(name, dimension, description, low, high, *accessors)
+        out[name] = Target(name, dimension, description, low, high, *accessors,
+                           low_open=low == 0.0 and name in POSITIVE)
 
     for coef, (dim, text) in AERO_COEFFICIENTS.items():
         add(f"vehicle.aero.{coef}", dim, text, -inf, inf, _aero(coef))
