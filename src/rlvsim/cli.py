@@ -10,9 +10,40 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from rlvsim.config import InputError
+import click
+from typer.core import TyperGroup
 
-app = typer.Typer(add_completion=False, no_args_is_help=True,
+from rlvsim.config import InputError, output_path
+
+
+def _error_lines(exc: InputError) -> list[str]:
+    return [f"error: {line}" for line in exc.lines()]
+
+
+class _Guarded(TyperGroup):
+    """The top-level command: a refused input prints ``error: FILE: field: ...`` lines and
+    exits with status 2; any other exception prints one line and exits with 1 (with
+    ``--debug``: the traceback)."""
+
+    def invoke(self, ctx: click.Context):
+        try:
+            return super().invoke(ctx)
+        except (typer.Exit, typer.Abort, click.exceptions.Exit, click.ClickException, click.Abort):
+            raise
+        except InputError as exc:
+            for line in _error_lines(exc):
+                err_console.print(line, highlight=False, markup=False, soft_wrap=True)
+            raise typer.Exit(2) from None
+        except Exception as exc:  # an internal error, not the user's input
+            if ctx.params.get("debug"):
+                raise
+            text = " ".join(str(exc).split())[:300]
+            err_console.print(f"error: internal error: {type(exc).__name__}: {text}; rerun with --debug for the "
+                              "traceback, and please report it", highlight=False, markup=False, soft_wrap=True)
+            raise typer.Exit(1) from None
+
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, cls=_Guarded, pretty_exceptions_show_locals=False,
                   help="rlvsim: reentry RLV attitude control, verified 6-DoF simulation.")
 verify_app = typer.Typer(no_args_is_help=True, help="Verify the simulator against reference data.")
 app.add_typer(verify_app, name="verify")
@@ -22,17 +53,31 @@ console = Console()
 err_console = Console(stderr=True)
 
 
+def _version(value: bool):
+    if value:
+        from importlib.metadata import version
+
+        console.print(f"rlvsim {version('rlvsim')}")
+        raise typer.Exit()
+
+
 @app.callback()
-def _main():
+def _main(
+    debug: bool = typer.Option(False, "--debug", help="Show the traceback of an internal error."),
+    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                 help="Print the version and exit."),
+):
     """rlvsim: reentry RLV attitude control, verified 6-DoF simulation."""
     from rlvsim._cache import enable_compilation_cache
 
     enable_compilation_cache()  # compiled programs persist across commands ($RLVSIM_CACHE_DIR)
 
 
-def _fail(message: str, code: int = 2):
-    err_console.print("[bold red]error:[/]", end=" ")
-    err_console.print(message, highlight=False, markup=False, soft_wrap=True)  # messages may hold [sections]
+def _fail(message: str | InputError, code: int = 2):
+    """Print ``error: ...`` (one line per problem; messages may hold [sections]) and exit."""
+    lines = _error_lines(message) if isinstance(message, InputError) else [f"error: {message}"]
+    for line in lines:
+        err_console.print(line, highlight=False, markup=False, soft_wrap=True)
     raise typer.Exit(code)
 
 
@@ -57,11 +102,11 @@ def run_command(
         with console.status(f"simulating {sc.name} with {controller} ..."):
             result = simulate(sc, controller)
     except InputError as exc:
-        _fail(str(exc))
-    path = result.to_netcdf(out / f"{sc.name}_{controller}.nc")
+        _fail(exc)
+    path = result.to_netcdf(output_path(out, sc.name, controller, suffix=".nc"))
     if controller != "none":
         fig = result.plot()
-        fig.savefig(out / f"{sc.name}_{controller}.png", dpi=120)
+        fig.savefig(output_path(out, sc.name, controller, suffix=".png"), dpi=120)
     style = "green" if result.completed else "yellow"
     when = "" if result.completed else f" at t = {result.t_fail:.4f} s"
     console.print(f"[{style}]{result.status.description}{when}[/]; wrote {path}")
@@ -91,8 +136,8 @@ def reproduce_command(
             try:
                 result = simulate(case, ctrl)
             except InputError as exc:
-                _fail(str(exc))
-            result.to_netcdf(out / f"{case}_{ctrl}.nc")
+                _fail(exc)
+            result.to_netcdf(output_path(out, case, ctrl, suffix=".nc"))
             runs[case][ctrl] = result.dataset
             progress.advance(task)
     figures = paper_figures(runs["case1"], runs["case2"], out)
@@ -194,7 +239,7 @@ def campaign_run(
                       f"of {campaign.scenario.name}, {len(campaign.draws)} draws per run")
         summary = run_campaign(campaign, store, workers=workers, chunk_size=chunk_size, scheduler=scheduler)
     except InputError as exc:
-        _fail(str(exc))
+        _fail(exc)
     total = summary.runs * len(summary.controllers)
     console.print(f"{summary.chunks_computed} chunk(s) computed, {summary.chunks_skipped} already in the store, "
                   f"{summary.wall_s:.1f} s; {summary.completed}/{total} runs completed, "
@@ -214,7 +259,7 @@ def campaign_replay(
     try:
         rep = replay_run(store, run, controller)
     except InputError as exc:
-        _fail(str(exc))
+        _fail(exc)
     table = Table(title=f"run {rep.run} ({rep.controller}): stored vs replayed", title_justify="left")
     for col in ("quantity", "stored", "replayed", ""):
         table.add_column(col)
@@ -233,7 +278,7 @@ def campaign_replay(
 
         out.mkdir(parents=True, exist_ok=True)
         name = CampaignStore.open(store).attrs["campaign"]
-        path = out / f"{name}_run{rep.run}_{rep.controller}.nc"
+        path = output_path(out, str(name), f"run{rep.run}", rep.controller, suffix=".nc")
         replay_dataset(rep, name).to_netcdf(path, engine="netcdf4")
         console.print(f"wrote {path}")
     if not rep.identical:
@@ -254,7 +299,7 @@ def campaign_report(
     try:
         paths = write_campaign_report(store, out)
     except InputError as exc:
-        _fail(str(exc))
+        _fail(exc)
     import pandas as pd
 
     success = pd.read_csv(paths["success"])

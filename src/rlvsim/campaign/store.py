@@ -85,7 +85,7 @@ class CampaignStore:
     def open(cls, path) -> "CampaignStore":
         path = Path(path)
         if not ((path / ".zgroup").is_file() or (path / "zarr.json").is_file()):
-            raise InputError(f"{path}: no campaign store there")
+            raise InputError(f"{path}: no campaign store there; allowed: a store written by `rlvsim campaign run`")
         return cls(path)
 
     def campaign(self) -> Campaign:
