@@ -248,7 +248,7 @@ def validation_problems(err: ValidationError, model: type[BaseModel]) -> list[tu
     problems = []
     for e in err.errors():
         loc = tuple(e["loc"])
-        path = ".".join(str(p) for p in loc)
+        path = "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in loc).lstrip(".")
         if e["type"] == "extra_forbidden":
             parent = _model_at(model, loc[:-1])
             allowed = ", ".join(parent.model_fields) if parent else "see the documentation"
@@ -261,8 +261,11 @@ def validation_problems(err: ValidationError, model: type[BaseModel]) -> list[tu
             head, sep, text = msg.partition(": ")
             names_field = sep and " " not in head.replace(", ", ",") and (
                 not loc or head.startswith(f"{last}.") or head == last or head.startswith(f"{last},"))
+            parent = _model_at(model, loc) if sep else None
             if names_field:  # a section- or file-level check that already names its field
                 problems.append((head, text))
+            elif parent is not None and head in parent.model_fields:  # a model check naming one of its keys
+                problems.append((f"{path}.{head}" if path else head, text))
             else:
                 problems.append((path, msg))
     return problems
