@@ -82,6 +82,12 @@ class SimulationResult:
         return metrics_table([self.dataset], t_start=t_start)
 
     def to_netcdf(self, path: str | Path) -> Path:
+        """Write the dataset to ``path``; a folder (existing, or given with a trailing ``/``) gets
+        ``<scenario>_<controller>.nc``, the name sanitised (``rlvsim.config.output_path``)."""
+        from rlvsim.config import output_path
+
+        if Path(path).is_dir() or str(path).endswith(("/", "\\")):
+            path = output_path(path, self.scenario, self.controller, suffix=".nc")
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         self.dataset.to_netcdf(path, engine="netcdf4")
