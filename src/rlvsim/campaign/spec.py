@@ -78,8 +78,19 @@ class DistributionSpec(Strict):
             allowed = ", ".join(f'"{u}"' for u in table)
             raise InputError(f"{field}.unit: {self.unit!r} is not a unit of {dimension} here; allowed: {allowed}")
         k = table[self.unit]
-        return k, {key: (None if getattr(self, key) is None else getattr(self, key) * k)
-                   for key in ("low", "high", "mean", "sigma")}
+        si = {key: (None if getattr(self, key) is None else getattr(self, key) * k)
+              for key in ("low", "high", "mean", "sigma")}
+        bad = [key for key, v in si.items() if v is not None and not math.isfinite(v)]
+        if bad:
+            raise InputError(f"{field}.{bad[0]}: {getattr(self, bad[0]):g} {self.unit} is not finite in SI; "
+                             "allowed: smaller values")
+        if si["sigma"] is not None and not si["sigma"] > 0.0:
+            raise InputError(f"{field}.sigma: {self.sigma:g} {self.unit} is 0 in SI (it underflows); allowed: "
+                             "a larger sigma")
+        if si["low"] is not None and not si["low"] < si["high"]:
+            raise InputError(f"{field}.low, high: {self.low:g}, {self.high:g} {self.unit} are equal in SI; "
+                             "allowed: low < high by more than the float resolution")
+        return k, si
 
     def support(self) -> tuple[float, float]:
         """The interval the draws lie in (file units; normal: mean +- 6 sigma)."""
