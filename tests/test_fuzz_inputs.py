@@ -12,6 +12,7 @@ derandomised (no example database), so the run is the same everywhere.
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 import tempfile
@@ -94,7 +95,7 @@ ODD_CONTAINERS = [[], [1], [1.0, 2.0, 3.0], [1, 2], ["a"], [[1]], [True], {}, {"
 FACTORS = [0.0, -1.0, 1e-300, 1e-6, 0.999999, 1.000001, 2.0, 10.0, 1e6, 1e300, math.nan, math.inf, -math.inf]
 
 odd_values = st.one_of(st.sampled_from(ODD_SCALARS), st.sampled_from(ODD_STRINGS), st.sampled_from(ODD_CONTAINERS),
-                       st.integers(), st.floats(), st.text(max_size=12))
+                       st.integers(), st.floats(), st.text(max_size=12)).map(copy.deepcopy)  # never shared
 
 
 def _paths(node, prefix=()):
