@@ -276,6 +276,26 @@ def test_replayed_run_equals_stored(reference, tmp_path):
     assert res.exit_code == 2 and "RUN: 10 is out of range; allowed: 0..9" in res.output
 
 
+def test_replay_out_stays_inside_out_whatever_the_campaign_name(reference, tmp_path, monkeypatch):
+    from typer.testing import CliRunner
+
+    from rlvsim.cli import app
+
+    opened = CampaignStore.open.__func__
+
+    def open_renamed(cls, path):
+        store = opened(cls, path)
+        store.attrs = {**store.attrs, "campaign": "../../evil/name"}
+        return store
+
+    monkeypatch.setattr(CampaignStore, "open", classmethod(open_renamed))
+    out = tmp_path / "a" / "out"
+    res = CliRunner().invoke(app, ["campaign", "replay", str(reference), "5", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    assert [p.name for p in tmp_path.rglob("*.nc")] == ["evil_name_run5_cafhc.nc"]
+    assert (out / "evil_name_run5_cafhc.nc").is_file()
+
+
 def test_determinism_across_chunk_sizes(reference, tmp_path):
     run_campaign(small(), tmp_path / "c6", workers=0, chunk_size=6, progress=False)
     ref, other = store_arrays(reference), store_arrays(tmp_path / "c6")

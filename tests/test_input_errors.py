@@ -96,6 +96,12 @@ def test_a_name_longer_than_the_system_allows_is_an_input_error():
      'output_interval = { value = 0.01, unit = "s" }', r"simulation\.step: 1e\+11 steps"),
     ('output_interval = { value = 0.01, unit = "s" }', 'output_interval = { value = 0.001, unit = "s" }\n'
      '[controller.x]', r"controller\.x: unknown key"),
+    ('output_interval = { value = 0.01, unit = "s" }', 'output_interval = { value = 1e308, unit = "s" }',
+     r"simulation\.output_interval: 1e\+308 s is out of range; allowed: > 0 and <= 100000 s"),
+    ('output_interval = { value = 0.01, unit = "s" }', 'output_interval = { value = 50, unit = "s" }',
+     r"simulation\.duration: must be a whole multiple of simulation\.output_interval"),
+    ('sample_rate = { value = 1000.0, unit = "Hz" }', 'sample_rate = { value = 5e-324, unit = "Hz" }',
+     r"controller\.sample_rate: the sample period must be a whole multiple of simulation\.step \(sample period inf"),
     ('vehicle = "rlv_mao2019"', 'vehicle = "rlv_mao2019/../../x"', r"scenario\.vehicle: no such file"),
     ('vehicle = "rlv_mao2019"', 'vehicle = "nope"', r"scenario\.vehicle: 'nope' is not a shipped vehicle"),
 ])
@@ -154,6 +160,9 @@ def test_vehicle_mutations_are_refused(tmp_path, old, new, match):
     ('history_interval = { value = 0.25, unit = "s" }', 'history_interval = { value = 30, unit = "s" }',
      r"output\.history_interval: 30 s is longer than the run"),
     ('name = "case2_dispersed"', 'name = "a\\u0000"', r"campaign\.name: .* control character"),
+    ('history_interval = { value = 0.25, unit = "s" }', 'history_interval = { value = 1e308, unit = "s" }',
+     r"output\.history_interval: 1e\+308 s is out of range"),
+    ("sigma = 10.0", "sigma = 5e-324", r"dispersion\[0\]\.sigma: 4\.94066e-324 percent is 0 in SI"),
 ])
 def test_campaign_mutations_are_refused(tmp_path, old, new, match):
     assert old in CAMPAIGN
@@ -212,8 +221,9 @@ def test_cli_version():
 # ----------------------------------------------------------------------------- files only where the user said
 
 @pytest.mark.parametrize("name, expected", [
-    ("case2", "case2"), ("../x", "_x"), ("/etc/passwd", "_etc_passwd"), ("..", "unnamed"), ("", "unnamed"),
-    ("a b\\c:d", "a_b_c_d"), ("x" * 300, "x" * 100), (".hidden", "hidden"), ("\u00e9t\u00e9", "_t_"),
+    ("case2", "case2"), ("../x", "x"), ("/etc/passwd", "etc_passwd"), ("..", "unnamed"), ("", "unnamed"),
+    ("a b\\c:d", "a_b_c_d"), ("x" * 300, "x" * 100), (".hidden", "hidden"), ("\u00e9t\u00e9", "t_"),
+    ("../../evil/name", "evil_name"), ("_-_", "unnamed"), ("-rf", "rf"),
 ])
 def test_safe_file_stem(name, expected):
     assert safe_file_stem(name) == expected

@@ -104,16 +104,17 @@ _SAFE = re.compile(r"[^A-Za-z0-9._+-]+")
 
 def safe_file_stem(name: str, max_len: int = 100) -> str:
     """A file-name stem from a user's name: only ``A-Za-z0-9._+-`` (other runs of characters
-    become ``_``), no leading dot, at most ``max_len`` characters, never empty."""
-    stem = _SAFE.sub("_", str(name)).lstrip(".")[:max_len]
-    return stem if stem.strip("._-") else "unnamed"
+    become ``_``), starting with none of ``._-`` (``../x`` -> ``x``), at most
+    ``max_len`` characters, never empty."""
+    stem = _SAFE.sub("_", str(name)).lstrip("._-")[:max_len]
+    return stem or "unnamed"
 
 
 def output_path(folder: str | Path, *parts: str, suffix: str = "") -> Path:
     """``folder/<safe stem of the joined parts><suffix>``, checked to resolve inside ``folder``."""
     folder = Path(folder)
     path = folder / (safe_file_stem("_".join(parts)) + suffix)
-    if not path.resolve().is_relative_to(folder.resolve()):  # pragma: no cover - the stem has no separator
+    if not path.resolve().is_relative_to(folder.resolve()):  # the stem has no separator: never
         raise InputError(f"--out: {path} would lie outside {folder}")
     return path
 
@@ -186,6 +187,11 @@ def _make_parser(dimension: str, gt, ge, lt, le, vector: int | None):
         return float(si[0]) if vector is None else tuple(float(v) for v in si)
 
     return parse
+
+
+def whole_multiple(k: float) -> bool:
+    """``k`` (a ratio of two times) is a finite whole number >= 1, to 1e-6 relative."""
+    return math.isfinite(k) and k >= 0.5 and abs(k - round(k)) <= 1e-6 * max(1.0, k)
 
 
 def _is_number(v) -> bool:

@@ -18,7 +18,7 @@ import numpy as np
 from pydantic import field_validator, model_validator
 
 from rlvsim.config import (InputError, Q, QList, QVec, Strict, check_name, load_toml, resolve_reference,
-                           resolve_shipped, shipped_names, validate)
+                           resolve_shipped, shipped_names, validate, whole_multiple)
 from rlvsim.control.setup import (
     CafhcSection,
     CommandSection,
@@ -113,7 +113,7 @@ MAX_RECORDS = 1_000_000
 class SimulationSection(Strict):
     duration: Q("time", gt=0, le=1e5)
     step: Q("time", ge=1e-6, le=1.0) = 0.001
-    output_interval: Q("time", gt=0) = 0.01
+    output_interval: Q("time", gt=0, le=1e5) = 0.01
 
     @model_validator(mode="after")
     def _multiples(self):
@@ -125,11 +125,11 @@ class SimulationSection(Strict):
                              f"samples; allowed: at most {MAX_RECORDS:g} per run (a longer interval)")
         for name, value in (("duration", self.duration), ("output_interval", self.output_interval)):
             k = value / self.step
-            if abs(k - round(k)) > 1e-6 * max(1.0, k) or round(k) < 1:
+            if not whole_multiple(k):
                 raise ValueError(f"simulation.{name}: must be a whole multiple (>= 1) of simulation.step "
                                  f"({self.step:g} s), got {value:g} s")
         k = self.duration / self.output_interval
-        if abs(k - round(k)) > 1e-6 * max(1.0, k):
+        if not whole_multiple(k):
             raise ValueError(f"simulation.duration: must be a whole multiple of simulation.output_interval "
                              f"({self.output_interval:g} s)")
         return self
@@ -184,13 +184,13 @@ class ScenarioFile(Strict):
                                 "the sample period must be a whole multiple of simulation.step"),
                                ("simulation.output_interval", s.output_interval / dt,
                                 "must be a whole multiple of the controller's sample period")):
-            if abs(k - round(k)) > 1e-6 * max(1.0, k) or round(k) < 1:
+            if not whole_multiple(k):
                 raise ValueError(f"{field}: {what} (sample period {dt:g} s, step {s.step:g} s, output interval "
                                  f"{s.output_interval:g} s)")
         m = self.measurement
         if m is not None and m.delay > 0:
             k = m.delay / dt
-            if abs(k - round(k)) > 1e-6:
+            if not whole_multiple(k):
                 raise ValueError(f"measurement.delay: {m.delay:g} s; allowed: a whole number of controller "
                                  f"samples ({dt:g} s)")
         return self

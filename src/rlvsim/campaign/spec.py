@@ -21,7 +21,7 @@ from pydantic import Field, field_validator, model_validator
 
 from rlvsim.campaign.targets import TARGETS, targets_text
 from rlvsim.config import (InputError, Q, Strict, check_name, load_toml, resolve_reference, resolve_shipped, shipped_names,
-                           show, validate)
+                           show, validate, whole_multiple)
 from rlvsim.units import UNITS
 from rlvsim.vehicle.model import SURFACES
 
@@ -151,9 +151,9 @@ class CampaignInfo(Strict):
 
 class OutputSection(Strict):
     #: store each run's histories every this many seconds (absent: metrics only)
-    history_interval: Q("time", gt=0) = None
+    history_interval: Q("time", gt=0, le=1e5) = None
     #: tracking-error metrics are taken over t >= metrics_start
-    metrics_start: Q("time", ge=0) = 2.0
+    metrics_start: Q("time", ge=0, le=1e5) = 2.0
 
 
 class CriteriaSection(Strict):
@@ -213,7 +213,7 @@ class Campaign:
                 "simulation": self.scenario.spec.simulation.model_copy(update={"duration": c.duration})})
             sim = self.scenario.spec.simulation
             k = c.duration / sim.output_interval
-            if abs(k - round(k)) > 1e-6 * max(1.0, k):
+            if not whole_multiple(k):
                 raise InputError(f"{source}: campaign.duration: must be a whole multiple of the scenario's "
                                  f"output interval ({sim.output_interval:g} s)")
             from rlvsim.scenario import MAX_RECORDS, MAX_STEPS
@@ -236,7 +236,7 @@ class Campaign:
         sim = self.scenario.spec.simulation
         if out.history_interval is not None:
             k = out.history_interval / sim.output_interval
-            if abs(k - round(k)) > 1e-6 * max(1.0, k) or round(k) < 1:
+            if not whole_multiple(k):
                 raise InputError(f"{source}: output.history_interval: must be a whole multiple of the scenario's "
                                  f"output interval ({sim.output_interval:g} s)")
             if out.history_interval > sim.duration:
