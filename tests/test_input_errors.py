@@ -74,7 +74,7 @@ def test_a_name_longer_than_the_system_allows_is_an_input_error():
 # ----------------------------------------------------------------------------- types and values
 
 @pytest.mark.parametrize("old, new, match", [
-    ('unit = "km"', 'unit = ["km"]', r"initial\.altitude: unit must be a string, got a array"),
+    ('unit = "km"', 'unit = ["km"]', r"initial\.altitude: unit must be a string, got an array"),
     ('unit = "km"', 'unit = { u = "km" }', r"initial\.altitude: unit must be a string, got a table"),
     ('name = "case2"', 'name = "' + "x" * 300 + '"', r"scenario\.name: 300 characters; allowed: 1\.\.128"),
     ('name = "case2"', 'name = "a\\u0000b"', r"scenario\.name: .* control character '\\x00'"),
@@ -85,7 +85,7 @@ def test_a_name_longer_than_the_system_allows_is_an_input_error():
     ("[disturbance]", '[disturbance]\nenabled = "off"', r"disturbance\.enabled: 'off' \(string\) is not allowed"),
     ("[cafhc]", "[measurement]\nseed = 18446744073709551616\n[cafhc]",
      r"measurement\.seed: integer of 20 digits is out of TOML's 64-bit range"),
-    ("[cafhc]", "[measurement]\nseed = true\n[cafhc]", r"measurement\.seed: True \(boolean\) is not allowed"),
+    ("[cafhc]", "[measurement]\nseed = true\n[cafhc]", r"measurement\.seed: true \(boolean\) is not allowed"),
     ("[cafhc]", "[measurement]\nseed = -1\n[cafhc]", r"measurement\.seed: -1 \(integer\) is not allowed"),
     ("[cafhc]", '[measurement]\ndelay = { value = 1.5, unit = "ms" }\n[cafhc]',
      r"measurement\.delay: 0\.0015 s; allowed: a whole number of controller samples"),
@@ -133,7 +133,7 @@ def test_vehicle_is_resolved_next_to_the_scenario_only(tmp_path, monkeypatch):
     ("[actuators.aileron]", "[actuators.aileron]\nfoo = 1", r"actuators\.aileron\.foo: unknown key"),
     ("[mass_properties]", '[mass_properties]\nJxy = { value = 1e308, unit = "kg*m2" }',
      r"mass_properties \(Jxx, Jyy, Jzz, Jxy, Jxz, Jyz\): the inertia tensor is not positive definite"),
-    ('name = "rlv_mao2019"', "name = 3", r"vehicle\.name: 3 \(integer\) is not allowed; allowed: a valid string"),
+    ('name = "rlv_mao2019"', "name = 3", r"vehicle\.name: 3 \(integer\) is not allowed; allowed: a string"),
 ])
 def test_vehicle_mutations_are_refused(tmp_path, old, new, match):
     assert old in VEHICLE
@@ -142,11 +142,11 @@ def test_vehicle_mutations_are_refused(tmp_path, old, new, match):
 
 
 @pytest.mark.parametrize("old, new, match", [
-    ("runs = 1000", "runs = true", r"campaign\.runs: True \(boolean\) is not allowed; allowed: a valid integer"),
+    ("runs = 1000", "runs = true", r"campaign\.runs: true \(boolean\) is not allowed; allowed: an integer"),
     ("runs = 1000", 'runs = "4"', r"campaign\.runs: '4' \(string\) is not allowed"),
-    ("seed = 20261213", "seed = true", r"campaign\.seed: True \(boolean\) is not allowed"),
+    ("seed = 20261213", "seed = true", r"campaign\.seed: true \(boolean\) is not allowed"),
     ("seed = 20261213", "seed = 18446744073709551616", r"campaign\.seed: integer of 20 digits"),
-    ("sigma = 10.0", 'sigma = "10"', r"dispersion\[0\]\.sigma: '10' \(string\) is not allowed; allowed: a valid num"),
+    ("sigma = 10.0", 'sigma = "10"', r"dispersion\[0\]\.sigma: '10' \(string\) is not allowed; allowed: a number"),
     ('metrics_start = { value = 2.0, unit = "s" }', 'metrics_start = { value = 25.0, unit = "s" }',
      r"output\.metrics_start: 25 s is not inside the run \(0\.\.25 s\)"),
     ('metrics_start = { value = 2.0, unit = "s" }', 'metrics_start = { value = 1.0, unit = "h" }',
@@ -191,8 +191,8 @@ def test_cli_prints_one_error_line_per_field_with_exit_2(tmp_path):
     res = CliRunner().invoke(app, ["run", str(bad), "--out", str(tmp_path / "out")])
     assert res.exit_code == 2, res.output
     assert res.output.splitlines() == [
-        f'error: {bad}: initial.altitude: unit must be a string, got a array; allowed units of length: "m", "km", "ft"',
-        f"error: {bad}: cafhc.fuzzy_sets: 2.0 (float) is not allowed; allowed: a valid integer"]
+        f'error: {bad}: initial.altitude: unit must be a string, got an array; allowed units of length: "m", "km", "ft"',
+        f"error: {bad}: cafhc.fuzzy_sets: 2.0 (float) is not allowed; allowed: an integer"]
     assert not (tmp_path / "out").exists()
 
 

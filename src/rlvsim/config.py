@@ -78,7 +78,7 @@ class Strict(BaseModel):
 
 def show(value: Any, limit: int = 60) -> str:
     """A value for a message: its repr, shortened to about ``limit`` characters."""
-    text = repr(value)
+    text = ("true" if value else "false") if isinstance(value, bool) else repr(value)
     return text if len(text) <= limit else text[:limit] + " ..."
 
 
@@ -87,6 +87,12 @@ _TOML_TYPES = {bool: "boolean", int: "integer", float: "float", str: "string", d
 
 def toml_type(value: Any) -> str:
     return _TOML_TYPES.get(type(value), type(value).__name__)
+
+
+def a_toml_type(value: Any) -> str:
+    """``an integer``, ``a string``, ...: the value's TOML type with its article."""
+    t = toml_type(value)
+    return ("an " if t[0] in "aeiou" else "a ") + t
 
 
 def check_name(value: str, what: str = "name") -> str:
@@ -150,7 +156,7 @@ def _make_parser(dimension: str, gt, ge, lt, le, vector: int | None):
             raise ValueError("missing value")
         unit = raw["unit"]
         if not isinstance(unit, str):
-            raise ValueError(f"unit must be a string, got a {toml_type(unit)}; allowed units of {dimension}: "
+            raise ValueError(f"unit must be a string, got {a_toml_type(unit)}; allowed units of {dimension}: "
                              f"{allowed_units}")
         if unit not in table:
             raise ValueError(f"unit {show(unit)} is not a unit of {dimension}; allowed: {allowed_units}")
@@ -236,6 +242,11 @@ def _model_at(model: type[BaseModel], loc: tuple) -> type[BaseModel] | None:
     return current if isinstance(current, type) and issubclass(current, BaseModel) else None
 
 
+_ALLOWED_WORDS = {"a valid list": "an array", "a valid string": "a string", "a valid integer": "an integer",
+                  "a valid number": "a number (integer or float)", "a valid boolean": "true or false",
+                  "a valid tuple": "an array"}
+
+
 def _pydantic_text(e: dict) -> str:
     """A pydantic error's message in the project's form: what is wrong; what is allowed."""
     msg = e["msg"]
@@ -243,7 +254,10 @@ def _pydantic_text(e: dict) -> str:
         return msg[len("Value error, "):]
     if msg.startswith("Input should be "):
         got = e.get("input")
-        return f"{show(got)} ({toml_type(got)}) is not allowed; allowed: {msg[len('Input should be '):]}"
+        allowed = msg[len("Input should be "):]
+        allowed = re.sub(r"^a valid dictionary( or instance of \w+)?$", "a table", allowed)
+        allowed = _ALLOWED_WORDS.get(allowed, allowed)
+        return f"{show(got)} ({toml_type(got)}) is not allowed; allowed: {allowed}"
     if msg.startswith("Assertion failed, "):
         return msg[len("Assertion failed, "):]
     return msg
@@ -371,7 +385,7 @@ def load_toml(path: str | Path) -> dict:
 def validate(model: type[BaseModel], data: dict, source: str):
     """Validate ``data`` against ``model``; raise :class:`InputError` naming each bad field."""
     if not isinstance(data, dict):
-        raise InputError.at(source, None, f"expected a table, got a {toml_type(data)}")
+        raise InputError.at(source, None, f"expected a table, got {a_toml_type(data)}")
     try:
         return model.model_validate(data)
     except ValidationError as err:

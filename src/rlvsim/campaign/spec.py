@@ -200,10 +200,10 @@ class Campaign:
         self.base_dir = base_dir
         c = spec.campaign
         if runs is not None and (isinstance(runs, bool) or not isinstance(runs, (int, np.integer))):
-            raise InputError(f"runs: {show(runs)} is not an integer; allowed: 1..10000000")
+            raise InputError(f"--runs: {show(runs)} is not an integer; allowed: 1..10000000")
         self.runs = int(runs) if runs is not None else c.runs
         if not 1 <= self.runs <= 10_000_000:
-            raise InputError(f"runs: {self.runs} is out of range; allowed: 1..10000000")
+            raise InputError(f"--runs: {self.runs} is out of range; allowed: 1..10000000")
         scenario_path = resolve_reference(c.scenario, base_dir, ("scenarios", "verify/cases"), "scenario",
                                           source, "campaign.scenario")
         self.scenario = load_scenario(scenario_path.resolve())  # its own errors name its file
