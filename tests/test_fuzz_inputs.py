@@ -41,10 +41,10 @@ def _shipped(folder: str) -> dict[str, str]:
             if p.name.endswith(".toml")}
 
 
-SCENARIOS = _shipped("scenarios")
+SCENARIOS = {**_shipped("scenarios"), **_shipped("verify/cases")}  # the NESC check cases are scenarios too
 VEHICLES = _shipped("vehicle/data")
 CAMPAIGNS = _shipped("campaigns")
-assert len(SCENARIOS) >= 3 and len(VEHICLES) >= 6 and len(CAMPAIGNS) >= 1
+assert len(SCENARIOS) >= 13 and len(VEHICLES) >= 6 and len(CAMPAIGNS) >= 1
 
 _WORK = Path(tempfile.mkdtemp(prefix="rlvsim-fuzz-"))
 
