@@ -249,3 +249,16 @@ def test_run_writes_only_inside_out(tmp_path, monkeypatch, name):
     assert new and all(p.resolve().is_relative_to((work / "out").resolve()) for p in new), new
     assert [p.name for p in (work / "out").iterdir()] == [safe_file_stem(name + "_none") + ".nc"]
     assert not Path(name + "_none.nc").exists()
+
+
+@pytest.mark.parametrize("options, line", [
+    (["--runs", "0"], "error: --runs: 0 is out of range; allowed: 1..10000000"),
+    (["--chunk-size", "0"], "error: --chunk-size: 0 is out of range; allowed: 1..65536"),
+    (["--chunk-size", "1000000"], "error: --chunk-size: 1000000 is out of range; allowed: 1..65536"),
+    (["--workers", "-1"], "error: --workers: -1 is out of range; allowed: >= 0 (0: in this process)"),
+])
+def test_cli_campaign_options_are_checked_before_anything_is_written(tmp_path, options, line):
+    store = tmp_path / "store"
+    res = CliRunner().invoke(app, ["campaign", "run", "case2_dispersed", "--store", str(store), *options])
+    assert res.exit_code == 2 and res.output.splitlines()[-1] == line, res.output
+    assert not store.exists()

@@ -121,8 +121,8 @@ def run_campaign(campaign: Campaign, store_path, *, workers: int | None = None, 
     """
     t0 = time.perf_counter()
     requested = chunk_size if chunk_size is not None else campaign.spec.campaign.chunk_size
-    if requested < 1:
-        raise InputError(f"--chunk-size: {requested} is out of range; allowed: >= 1")
+    if not 1 <= requested <= 65536:
+        raise InputError(f"--chunk-size: {requested} is out of range; allowed: 1..65536")
     if workers is not None and workers < 0:
         raise InputError(f"--workers: {workers} is out of range; allowed: >= 0 (0: in this process)")
     store = CampaignStore.open_or_create(store_path, campaign, requested)
