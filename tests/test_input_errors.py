@@ -69,6 +69,8 @@ def test_a_name_longer_than_the_system_allows_is_an_input_error():
         load_vehicle("v" * 300 + ".toml")
     with pytest.raises(InputError, match="no such file"):
         load_toml("a\x00b.toml")
+    with pytest.raises(InputError, match="not a regular file; allowed: a TOML file"):
+        load_toml("/dev/null")
 
 
 # ----------------------------------------------------------------------------- types and values

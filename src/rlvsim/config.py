@@ -357,7 +357,11 @@ def load_toml(path: str | Path) -> dict:
     path = Path(path)
     source = str(path)
     if not _is_file(path):
-        raise InputError.at(source, None, "no such file")
+        try:
+            there = path.exists()
+        except (OSError, ValueError):
+            there = False
+        raise InputError.at(source, None, "not a regular file; allowed: a TOML file" if there else "no such file")
     try:
         with path.open("rb") as fh:
             data = fh.read(MAX_FILE_BYTES + 1)
