@@ -264,3 +264,9 @@ def test_cli_campaign_options_are_checked_before_anything_is_written(tmp_path, o
     res = CliRunner().invoke(app, ["campaign", "run", "case2_dispersed", "--store", str(store), *options])
     assert res.exit_code == 2 and res.output.splitlines()[-1] == line, res.output
     assert not store.exists()
+
+
+def test_cli_controller_file_with_a_name_too_long_is_refused(tmp_path):
+    res = CliRunner().invoke(app, ["run", "case2", "--controller", "c" * 300 + ".py:Ctrl", "--out", str(tmp_path)])
+    assert res.exit_code == 2, res.output
+    assert res.output.startswith("error: --controller: ccc") and "no such file" in res.output
