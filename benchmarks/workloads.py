@@ -324,6 +324,7 @@ def campaign_both_cores(runs: int = 256, duration_s: float = 5.0, workers: int =
     data["campaign"]["duration"] = {"value": float(duration_s), "unit": "s"}
     data["campaign"]["chunk_size"] = chunk_size
     data["output"] = {k: v for k, v in data.get("output", {}).items() if k != "history_interval"}
+    data["output"]["metrics_start"] = {"value": 0.0, "unit": "s"}  # inside the shortened run
     with tempfile.TemporaryDirectory() as tmp:
         os.environ["RLVSIM_CACHE_DIR"] = os.path.join(tmp, "cache")
         warm = campaign_from_dict(data, base_dir=path.parent, source=str(path), runs=workers * chunk_size)

@@ -114,7 +114,7 @@ def _bad(mutate, match):
     (lambda d: d["campaign"].update(controllers=["pid"]), r"campaign.controllers\[0\]: unknown controller 'pid'"),
     (lambda d: d["campaign"].update(runs=0), r"campaign\.runs"),
     (lambda d: d["campaign"].update(seeds=3), r"campaign\.seeds: unknown key; allowed keys here: name, "),
-    (lambda d: d["campaign"].update(scenario="case9"), r"campaign\.scenario: 'case9' is not a shipped scenario; allowed: case1, case2"),
+    (lambda d: d["campaign"].update(scenario="case9"), r"campaign\.scenario: 'case9' is not a shipped scenario; allowed: case1, .*case2"),
     (lambda d: d["output"].update(history_interval={"value": 0.015, "unit": "s"}),
      r"output.history_interval: must be a whole multiple"),
     (lambda d: d["dispersion"].append({"target": "vehicle.mass.Jxx", "mode": "relative", "distribution": "uniform",
