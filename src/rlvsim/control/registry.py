@@ -21,7 +21,7 @@ from importlib.metadata import entry_points
 from pathlib import Path
 
 import rlvsim.control as _pkg
-from rlvsim.config import InputError
+from rlvsim.config import InputError, _is_file
 
 GROUP = "rlvsim.controllers"
 
@@ -69,7 +69,7 @@ def is_file_spec(spec: str) -> bool:
 def _from_file(spec: str) -> type:
     path_text, cls_name = spec.rsplit(":", 1)
     path = Path(path_text)
-    if not path.is_file():
+    if not _is_file(path):  # also a name the system refuses (too long, NUL)
         raise InputError(f"--controller: {path_text}: no such file (expected path/to/file.py:ClassName)")
     mod_name = f"rlvsim_user_controller_{abs(hash(str(path.resolve())))}"
     module_spec = importlib.util.spec_from_file_location(mod_name, path)
