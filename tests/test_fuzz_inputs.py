@@ -12,9 +12,11 @@ derandomised (no example database), so the run is the same everywhere.
 
 from __future__ import annotations
 
+import atexit
 import copy
 import json
 import math
+import shutil
 import tempfile
 import tomllib
 from importlib import resources
@@ -47,6 +49,7 @@ CAMPAIGNS = _shipped("campaigns")
 assert len(SCENARIOS) >= 13 and len(VEHICLES) >= 6 and len(CAMPAIGNS) >= 1
 
 _WORK = Path(tempfile.mkdtemp(prefix="rlvsim-fuzz-"))
+atexit.register(shutil.rmtree, _WORK, ignore_errors=True)
 
 
 # ----------------------------------------------------------------------------- a TOML writer
