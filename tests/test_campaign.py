@@ -92,7 +92,7 @@ def _bad(mutate, match):
      r"dispersion\[0\]\.target: unknown target 'vehicle.aero.Cm_alfa'; allowed: vehicle\.aero\.<CL0\|"),
     (lambda d: d["dispersion"][2].update(unit="km"), r"dispersion\[2\]\.unit: 'km' is not a unit of angle"),
     (lambda d: d["dispersion"][0].update(unit="deg"), r"dispersion\[0\]\.unit: 'deg' is not a unit of dimensionless"),
-    (lambda d: d["dispersion"][0].pop("sigma"), r"dispersion\.0.*sigma: required for a normal distribution"),
+    (lambda d: d["dispersion"][0].pop("sigma"), r"dispersion\[0\]\.sigma: required for a normal distribution"),
     (lambda d: d["dispersion"][1].update(low=5.0), r"low must be < high"),
     (lambda d: d["dispersion"][1].update(sigma=1.0), r"sigma: not a parameter of a uniform distribution"),
     (lambda d: d["dispersion"][3].update(low=-0.5), r"atmosphere.density_scale would reach -0.5"),
@@ -110,11 +110,11 @@ def _bad(mutate, match):
     (lambda d: d["fault"][0].update(effectiveness={"distribution": "uniform", "low": 0, "high": 1, "unit": "1"}),
      r"effectiveness: not used by a stuck fault"),
     (lambda d: d["fault"].append(dict(d["fault"][0])), r"fault\[2\]\.surface: elevator has a fault already"),
-    (lambda d: d["fault"][0].update(probability=1.5), r"fault\.0\.probability"),
+    (lambda d: d["fault"][0].update(probability=1.5), r"fault\[0\]\.probability: 1\.5 \(float\) is not allowed; allowed: less than or equal to 1"),
     (lambda d: d["campaign"].update(controllers=["pid"]), r"campaign.controllers\[0\]: unknown controller 'pid'"),
     (lambda d: d["campaign"].update(runs=0), r"campaign\.runs"),
     (lambda d: d["campaign"].update(seeds=3), r"campaign\.seeds: unknown key; allowed keys here: name, "),
-    (lambda d: d["campaign"].update(scenario="case9"), r"campaign.scenario: scenario: 'case9' is neither"),
+    (lambda d: d["campaign"].update(scenario="case9"), r"campaign\.scenario: 'case9' is not a shipped scenario; allowed: case1, .*case2"),
     (lambda d: d["output"].update(history_interval={"value": 0.015, "unit": "s"}),
      r"output.history_interval: must be a whole multiple"),
     (lambda d: d["dispersion"].append({"target": "vehicle.mass.Jxx", "mode": "relative", "distribution": "uniform",
@@ -274,6 +274,26 @@ def test_replayed_run_equals_stored(reference, tmp_path):
     assert (tmp_path / "small_run5_cafhc.nc").is_file()
     res = CliRunner().invoke(app, ["campaign", "replay", str(reference), "10"])
     assert res.exit_code == 2 and "RUN: 10 is out of range; allowed: 0..9" in res.output
+
+
+def test_replay_out_stays_inside_out_whatever_the_campaign_name(reference, tmp_path, monkeypatch):
+    from typer.testing import CliRunner
+
+    from rlvsim.cli import app
+
+    opened = CampaignStore.open.__func__
+
+    def open_renamed(cls, path):
+        store = opened(cls, path)
+        store.attrs = {**store.attrs, "campaign": "../../evil/name"}
+        return store
+
+    monkeypatch.setattr(CampaignStore, "open", classmethod(open_renamed))
+    out = tmp_path / "a" / "out"
+    res = CliRunner().invoke(app, ["campaign", "replay", str(reference), "5", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    assert [p.name for p in tmp_path.rglob("*.nc")] == ["evil_name_run5_cafhc.nc"]
+    assert (out / "evil_name_run5_cafhc.nc").is_file()
 
 
 def test_determinism_across_chunk_sizes(reference, tmp_path):

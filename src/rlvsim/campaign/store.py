@@ -382,7 +382,7 @@ class CampaignStore:
         """Open a store for reading (no lock; a read-only store is fine)."""
         path = Path(path)
         if not path.is_dir() or not (path / ".zgroup").is_file():
-            raise InputError(f"{path}: no campaign store there")
+            raise InputError(f"{path}: no campaign store there; allowed: a store written by `rlvsim campaign run`")
         return cls(path)
 
     def close(self):

@@ -13,7 +13,7 @@ from typing import Literal
 
 import jax.numpy as jnp
 import numpy as np
-from pydantic import model_validator
+from pydantic import Field, model_validator
 
 from rlvsim.config import InputError, Q, QVec, Strict
 from rlvsim.control.cafhc import CafhcSection, fuzzy_centre_of, fuzzy_sets_of, gains_of  # noqa: F401 (re-exported)
@@ -63,7 +63,7 @@ class MeasurementSection(Strict):
     attitude_noise_std: QVec("angle", 3, ge=0) = (0.0, 0.0, 0.0)
     rate_noise_std: QVec("angular_rate", 3, ge=0) = (0.0, 0.0, 0.0)
     delay: Q("time", ge=0, le=1.0) = 0.0
-    seed: int = 0
+    seed: int = Field(default=0, ge=0, le=2**63 - 1)  # a JAX PRNG key of a 64-bit seed
 
 
 def perturbation_of(pert: PerturbationSection | None, dist: DisturbanceSection | None):
