@@ -25,6 +25,7 @@ import jax.numpy as jnp
 from rlvsim import linalg3 as la
 from rlvsim._pytree import pytree_dataclass
 from rlvsim.dynamics.attitude_model import attitude_model
+from rlvsim.dynamics.validity import MAX_BODY_RATE_RAD_S, MAX_SPEED_M_S, Status
 from rlvsim.dynamics.rotations import (
     dcm_from_quaternion,
     euler_from_dcm,
@@ -322,12 +323,10 @@ def perturbation_acceleration_B(t, p: PlantParams, out: FlightOutputs, deflectio
 
 
 def state_is_valid(x: PlantState, out: FlightOutputs, ground_altitude=-jnp.inf):
-    """Status code of a state: 0 valid, else the first reason it is not (see sim.status,
+    """Status code of a state: 0 valid, else the first reason it is not (see dynamics.validity,
     which gives the order and the bounds). ``ground_altitude`` (m): below it the run has
     hit the ground (the engine passes 0 m for runs that start at or above 0 m, else
     ``-inf``)."""
-    from rlvsim.sim.status import MAX_BODY_RATE_RAD_S, MAX_SPEED_M_S, Status
-
     finite = jnp.all(jnp.array([jnp.all(jnp.isfinite(leaf)) for leaf in (
         x.position_I, x.velocity_I, x.q_BI, x.omega_BI_B, x.deflection)]))
     rate2 = la.dot(x.omega_BI_B, x.omega_BI_B)
