@@ -53,22 +53,27 @@ class PlantState:
 class PlantInput:
     """What acts on the plant during a step, held constant over it.
 
-    ``deflection_command`` (rad) drives the actuators. ``moment_B`` (N m) and
-    ``angular_acceleration_B`` (rad/s^2) are external disturbances in body axes,
+    ``deflection_command`` (rad) drives the actuators: aileron, elevator, rudder.
+    ``throttle`` (0..1, the fraction of the propulsion model's full range of its power
+    input; the F-16's power-lever angle is 100 throttle %) drives the vehicle's
+    propulsion, if it has any (otherwise it is ignored; default 0). ``moment_B`` (N m)
+    and ``angular_acceleration_B`` (rad/s^2) are external disturbances in body axes,
     added to the aerodynamic moment as ``moment_B + J @ angular_acceleration_B``.
     """
 
     deflection_command: jnp.ndarray
     moment_B: jnp.ndarray
     angular_acceleration_B: jnp.ndarray
+    throttle: jnp.ndarray = 0.0
 
 
-def plant_input(deflection_command=None, moment_B=None, angular_acceleration_B=None) -> PlantInput:
+def plant_input(deflection_command=None, moment_B=None, angular_acceleration_B=None, throttle=None) -> PlantInput:
     z = jnp.zeros(3)
     return PlantInput(
         deflection_command=z if deflection_command is None else jnp.asarray(deflection_command, dtype=float),
         moment_B=z if moment_B is None else jnp.asarray(moment_B, dtype=float),
         angular_acceleration_B=z if angular_acceleration_B is None else jnp.asarray(angular_acceleration_B, dtype=float),
+        throttle=jnp.zeros(()) if throttle is None else jnp.asarray(throttle, dtype=float),
     )
 
 
@@ -176,8 +181,12 @@ def aerodynamics(aero: LinearAero, v_air_B, omega_air_B, qbar, deflection):
     """Aerodynamic force and moment (N, N m) in body axes; also alpha, beta (rad).
 
     ``v_air_B``: velocity relative to the air mass in body axes (m/s);
-    ``omega_air_B``: body rate relative to the air mass (rad/s).
+    ``omega_air_B``: body rate relative to the air mass (rad/s). The model is chosen by
+    its type at trace time: ``LinearAero`` here, any other (``TableAero``) by its
+    ``loads`` method.
     """
+    if not isinstance(aero, LinearAero):
+        return aero.loads(v_air_B, omega_air_B, qbar, deflection)
     V = _safe_norm(v_air_B)
     u, v, w = v_air_B[0], v_air_B[1], v_air_B[2]
     alpha = jnp.arctan2(w, jnp.where(V > 0.0, u, 1.0))
@@ -297,10 +306,14 @@ def evaluate(t, x: PlantState, u: PlantInput, p: PlantParams):
     if p.perturbation is not None:
         angular_acceleration_B = angular_acceleration_B + perturbation_acceleration_B(t, p, out, deflection_aero)
     M_B = M_aero_B + u.moment_B + la.mv(J, angular_acceleration_B)
+    F_total_B = F_B
+    if veh.propulsion is not None:
+        F_thrust_B, M_thrust_B = veh.propulsion.loads(u.throttle, alt, out.mach)
+        F_total_B, M_B = F_B + F_thrust_B, M_B + M_thrust_B
     omega_dot = la.solve(J, M_B - la.cross(w, la.mv(J, w)))
     xdot = PlantState(
         position_I=x.velocity_I,
-        velocity_I=la.mtv(C_BI, F_B) / veh.mass.mass + g_I,
+        velocity_I=la.mtv(C_BI, F_total_B) / veh.mass.mass + g_I,
         q_BI=quaternion_derivative(x.q_BI, w),
         omega_BI_B=omega_dot,
         deflection=actuator_rate(veh.actuators, x.deflection, u.deflection_command, locked),

@@ -24,11 +24,14 @@ from __future__ import annotations
 
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 import jax.numpy as jnp
 import numpy as np
 
 from rlvsim._pytree import pytree_dataclass
+from pydantic import model_validator
+
 from rlvsim.config import InputError, Q, Strict, load_toml, validate
 
 AERO_COEFFICIENTS = {
@@ -131,8 +134,10 @@ class Vehicle:
     """The numbers of a vehicle (its name stays with the file, outside the PyTree)."""
 
     mass: MassProperties
-    aero: LinearAero
+    aero: LinearAero  # or a ``TableAero`` (DAVE-ML; rlvsim.vehicle.daveml_vehicle)
     actuators: ActuatorModel
+    #: ``TablePropulsion`` (DAVE-ML) driven by ``PlantInput.throttle``; None: no propulsion
+    propulsion: Any = None
 
 
 # ----------------------------------------------------------------------------- file schema
@@ -181,21 +186,68 @@ class VehicleInfo(Strict):
     source: str = ""
 
 
+class DavemlSection(Strict):
+    """Parts of the vehicle taken from DAVE-ML (AIAA S-119) files: paths relative to the
+    vehicle file (shipped vehicles: to ``rlvsim/vehicle/data``)."""
+
+    aerodynamics: str | None = None
+    propulsion: str | None = None
+    mass_properties: str | None = None
+    #: constant inputs of the mass model, by variable name, in the file's own units
+    mass_inputs: dict[str, float] = {}
+
+
 class VehicleFile(Strict):
     vehicle: VehicleInfo
-    mass_properties: MassSection
+    #: absent only when ``daveml.mass_properties`` gives them
+    mass_properties: MassSection | None = None
     geometry: GeometrySection
     aerodynamics: AeroSection = AeroSection()
     #: absent: the vehicle has no control surfaces (deflections are held at zero)
     actuators: ActuatorsSection | None = None
+    daveml: DavemlSection | None = None
+
+    @model_validator(mode="after")
+    def _sources(self):
+        d = self.daveml or DavemlSection()
+        if (self.mass_properties is None) == (d.mass_properties is None):
+            raise ValueError("mass_properties: give either a [mass_properties] section or daveml.mass_properties "
+                             "(exactly one)" if self.mass_properties is not None else
+                             "mass_properties: required field is missing (or give daveml.mass_properties)")
+        if d.mass_inputs and d.mass_properties is None:
+            raise ValueError("daveml.mass_inputs: only with daveml.mass_properties")
+        if d.aerodynamics is not None:
+            given = [k for k in self.aerodynamics.model_fields_set if k != "min_airspeed"]
+            if given:
+                raise ValueError(f"aerodynamics: {', '.join(sorted(given))}: not allowed with daveml.aerodynamics "
+                                 "(the table model replaces the linear derivatives)")
+        return self
 
 
 def inertia_tensor(Jxx, Jyy, Jzz, Jxy=0.0, Jxz=0.0, Jyz=0.0) -> np.ndarray:
     return np.array([[Jxx, -Jxy, -Jxz], [-Jxy, Jyy, -Jyz], [-Jxz, -Jyz, Jzz]], dtype=float)
 
 
-def vehicle_from_file_model(f: VehicleFile) -> Vehicle:
-    m = f.mass_properties
+def _daveml_path(name: str, base_dir: Path | None, field: str, source: str) -> Path:
+    candidates = ([base_dir / name] if base_dir is not None else []) + [Path(str(_data_dir() / name))]
+    for c in candidates:
+        if c.is_file():
+            return c
+    raise InputError(f"{source}: daveml.{field}: {name!r}: no such file (relative to the vehicle file"
+                     f"{'' if base_dir is None else ' ' + str(base_dir)} or to the shipped data)")
+
+
+def vehicle_from_file_model(f: VehicleFile, base_dir: Path | None = None, source: str = "vehicle") -> Vehicle:
+    from rlvsim.vehicle import daveml_vehicle as dv
+
+    d = f.daveml or DavemlSection()
+    cm_from_mrc = np.zeros(3)
+    if d.mass_properties is not None:
+        mp = dv.mass_properties(_daveml_path(d.mass_properties, base_dir, "mass_properties", source), d.mass_inputs)
+        m = MassSection.model_construct(**{k: mp[k] for k in ("mass", "Jxx", "Jyy", "Jzz", "Jxz", "Jxy", "Jyz")})
+        cm_from_mrc = np.array([mp["dx"], mp["dy"], mp["dz"]])
+    else:
+        m = f.mass_properties
     J = inertia_tensor(m.Jxx, m.Jyy, m.Jzz, m.Jxy, m.Jxz, m.Jyz)
     eig = np.linalg.eigvalsh(J)
     if eig.min() <= 0:
@@ -206,9 +258,16 @@ def vehicle_from_file_model(f: VehicleFile) -> Vehicle:
         raise InputError(
             f"vehicle {f.vehicle.name!r}: mass_properties (Jxx, Jyy, Jzz, Jxy, Jxz, Jyz): the principal moments {eig.round(6).tolist()} kg*m2 "
             "violate the triangle inequality (each must be <= the sum of the other two)")
-    aero_fields = f.aerodynamics.model_dump()
-    aero = LinearAero(reference_area=f.geometry.reference_area, span=f.geometry.span, chord=f.geometry.chord,
-                      **aero_fields)
+    if d.aerodynamics is not None:
+        aero = dv.table_aero(_daveml_path(d.aerodynamics, base_dir, "aerodynamics", source), f.geometry,
+                             cm_from_mrc, source)
+    else:
+        aero_fields = f.aerodynamics.model_dump()
+        aero = LinearAero(reference_area=f.geometry.reference_area, span=f.geometry.span, chord=f.geometry.chord,
+                          **aero_fields)
+    propulsion = None
+    if d.propulsion is not None:
+        propulsion = dv.table_propulsion(_daveml_path(d.propulsion, base_dir, "propulsion", source))
     if f.actuators is None:
         actuators = ActuatorModel(position_limit=jnp.zeros(3), rate_limit=jnp.full(3, jnp.inf),
                                   time_constant=jnp.zeros(3))
@@ -220,7 +279,7 @@ def vehicle_from_file_model(f: VehicleFile) -> Vehicle:
             time_constant=jnp.array([a.time_constant for a in acts]),
         )
     return Vehicle(mass=MassProperties(mass=m.mass, inertia=jnp.asarray(J)), aero=aero,
-                   actuators=actuators)
+                   actuators=actuators, propulsion=propulsion)
 
 
 def _data_dir():
@@ -249,4 +308,5 @@ def load_vehicle(name_or_path: str | Path) -> Vehicle:
 
 
 def vehicle_from_dict(data: dict, source: str = "vehicle") -> Vehicle:
-    return vehicle_from_file_model(validate(VehicleFile, data, source))
+    base = Path(source).parent if Path(source).is_file() else None
+    return vehicle_from_file_model(validate(VehicleFile, data, source), base_dir=base, source=source)
