@@ -149,7 +149,7 @@ def test_load_returns_fresh_copies():
     assert load_reference(3)["01"].loc[30.0, "altitudeMsl_ft"] != 0.0
 
 
-@pytest.mark.parametrize("bad", [0, 11, -1, 2.0, "1", None, True])
+@pytest.mark.parametrize("bad", [0, 14, 17, -1, 2.0, "13p5", "x", None, True])
 def test_bad_case_raises_with_the_range(bad):
     with pytest.raises(ValueError, match=r"1\.\.10"):
         load_reference(bad)

@@ -136,7 +136,8 @@ def list_command():
 
     console.print("[bold]vehicles:[/] " + ", ".join(available_vehicles()))
     console.print("[bold]scenarios:[/] " + ", ".join(shipped_scenarios()))
-    console.print("[bold]NESC check cases:[/] nesc_case_01 .. nesc_case_10 (`rlvsim verify nesc`)")
+    console.print("[bold]NESC check cases:[/] nesc_case_01 .. nesc_case_10, F-16: nesc_case_11, 12, 13p1 .. 13p4, "
+                  "15, 16 (`rlvsim verify nesc`)")
     from rlvsim.campaign.spec import shipped_campaigns
 
     console.print("[bold]campaigns:[/] " + ", ".join(shipped_campaigns()))
@@ -148,45 +149,64 @@ def _fmt(x: float) -> str:
 
 @verify_app.command("nesc")
 def verify_nesc(
-    case: Optional[int] = typer.Option(None, "--case", help="One check case, 1..10 (default: all)."),
+    case: Optional[str] = typer.Option(None, "--case", help="One check case: 1..10, 11, 12, 13p1..13p4, 15, 16 "
+                                                           "(default: all)."),
     out: Path = typer.Option(Path("results/nesc"), "--out", "-o", help="Folder for nesc_case_NN.csv."),
 ):
-    """Fly NASA's NESC atmospheric check cases 1-10 and compare with the NASA tools."""
+    """Fly NASA's NESC atmospheric check cases 1-16 and compare with the NASA tools."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from rlvsim.verify.nesc import ASSERTED_VARIABLES, verify_case
-    from rlvsim.verify.reference import NESC_CASES
+    from rlvsim.verify.nesc import ASSERTED_VARIABLES, SIDES_WITH, run_case, sides_with, write_case_csv
+    from rlvsim.verify.reference import ALL_CASES, case_id, case_key, compare_to_reference, reference_times
 
-    if case is not None and case not in NESC_CASES:
-        _fail(f"--case: {case} is not an NESC check case; allowed: 1..10")
-    cases = [case] if case is not None else list(NESC_CASES)
-    results = {}
+    if case is not None:
+        try:
+            case = case_id(case)
+        except ValueError:
+            _fail(f"--case: {case} is not an NESC check case; allowed: 1..10, 11, 12, 13p1, 13p2, 13p3, 13p4, 15, 16")
+    cases = [case] if case is not None else list(ALL_CASES)
+    results, frames = {}, {}
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
                   TimeElapsedColumn(), console=console, transient=True) as progress:
         task = progress.add_task("NESC check cases", total=len(cases))
         for n in cases:
-            progress.update(task, description=f"NESC case {n:2d}")
-            results[n] = verify_case(n, out)
+            progress.update(task, description=f"NESC case {case_key(n)}")
+            frame = run_case(n)
+            write_case_csv(frame, n, out)
+            results[n] = compare_to_reference(n, frame)
+            frames[n] = frame
             progress.advance(task)
-    n_fail = n_info = 0
+    n_fail = n_info = n_sided = 0
     for n, comps in results.items():
-        table = Table(title=f"NESC case {n:02d}: largest deviation from the NASA tools' median over 30 s",
+        table = Table(title=f"NESC case {case_key(n)}: largest deviation from the NASA tools' median over "
+                            f"{reference_times(n)[-1]:g} s",
                       title_justify="left")
         for col, just in (("variable", "left"), ("rlvsim", "right"), ("worst NASA tool", "right"),
                           ("tool", "center"), ("tools", "right"), ("", "center")):
             table.add_column(col, justify=just)
         for c in comps:
             asserted = c.variable in ASSERTED_VARIABLES
+            sided = None
+            if not c.passed and (case_key(n), c.variable) in SIDES_WITH:
+                tool = SIDES_WITH[case_key(n), c.variable][0]
+                mine, others = sides_with(n, frames[n], c.variable, tool)
+                sided = tool if mine < others else None
             if c.passed:
                 ok = "[green]ok[/]"
+            elif sided is not None:
+                ok = f"[cyan]sides with {sided}[/]"
+                n_sided += 1
             else:
                 ok = "[red]OUTSIDE[/]" if asserted else "[yellow]outside (info)[/]"
-            n_fail += asserted and not c.passed
+            n_fail += asserted and not c.passed and sided is None
             n_info += (not asserted) and not c.passed
             table.add_row(c.variable, _fmt(c.ours_max_dev), _fmt(c.worst_tool_max_dev), c.worst_tool,
                           str(c.n_tools), ok)
         console.print(table)
     console.print(f"wrote {len(results)} CSV file(s) to {out}")
+    if n_sided:
+        console.print(f"[cyan]{n_sided} variable(s) side with one NASA tool, as docs/verification.md explains "
+                      "case by case (rlvsim nearer that tool than any other tool is)[/]")
     if n_info:
         console.print(f"[yellow]{n_info} informational variable(s) (not in the verified set) outside the spread[/]")
     if n_fail:

@@ -26,6 +26,7 @@ from rlvsim.control.setup import (
     PerturbationSection,
     perturbation_of,
 )
+from rlvsim.control.daveml_controller import DavemlControllerSection
 from rlvsim.dynamics.initial import initial_state
 from rlvsim.dynamics.rigid_body import PlantParams, PlantState
 from rlvsim.environment import atmosphere as atm
@@ -82,7 +83,7 @@ class InitialSection(Strict):
     alpha: Q("angle", ge=-math.pi, le=math.pi) = 0.0
     beta: Q("angle", ge=-math.pi / 2, le=math.pi / 2) = 0.0
     body_rates: QVec("angular_rate", 3) = (0.0, 0.0, 0.0)
-    body_rates_relative_to: Literal["inertial", "earth"] = "inertial"
+    body_rates_relative_to: Literal["inertial", "earth", "ned"] = "inertial"
     deflections: QVec("angle", 3) = (0.0, 0.0, 0.0)
 
     @model_validator(mode="after")
@@ -182,6 +183,8 @@ class ScenarioFile(Strict):
     measurement: MeasurementSection | None = None
     cafhc: CafhcSection | None = None
     plant: PlantSection | None = None
+    #: a DAVE-ML controller (rlvsim.control.daveml_controller), as the F-16 check cases fly
+    daveml_controller: DavemlControllerSection | None = None
 
 
 class Scenario:

@@ -23,7 +23,8 @@ def initial_state(earth: EarthModel, wind: WindProfile, *, latitude, longitude, 
     and ``beta``, to which the wind at ``altitude`` is added; none of them: at
     rest relative to the Earth.
     ``body_rates`` (rad/s) are relative to the inertial frame, or to the Earth
-    when ``body_rates_relative_to == "earth"``.
+    when ``body_rates_relative_to == "earth"``, or to the local NED frame (Earth rate
+    plus transport rate of ``velocity_ned``) when it is ``"ned"``.
     """
     r_E = position_from_geodetic(earth, latitude, longitude, altitude)
     CEI = C_EI(earth, t0)
@@ -46,7 +47,11 @@ def initial_state(earth: EarthModel, wind: WindProfile, *, latitude, longitude, 
     rates = jnp.asarray(body_rates, dtype=float)
     if body_rates_relative_to == "earth":
         rates = rates + C_BI @ w_EI
+    elif body_rates_relative_to == "ned":
+        from rlvsim.dynamics.rigid_body import transport_rate_N
+
+        rates = rates + C_BI @ w_EI + C_BN @ transport_rate_N(earth, latitude, altitude, v_ned)
     elif body_rates_relative_to != "inertial":
-        raise ValueError("initial.body_rates_relative_to: allowed: inertial, earth")
+        raise ValueError("initial.body_rates_relative_to: allowed: inertial, earth, ned")
     return PlantState(position_I=r_I, velocity_I=v_I, q_BI=quaternion_from_dcm(C_BI), omega_BI_B=rates,
                       deflection=jnp.asarray(deflection, dtype=float))

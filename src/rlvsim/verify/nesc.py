@@ -1,6 +1,8 @@
-"""Fly the NESC check cases 1-10 and compare them with the NASA tools.
+"""Fly the NESC check cases 1-16 and compare them with the NASA tools.
 
-Each case is a shipped scenario (``rlvsim/verify/cases/nesc_case_NN.toml``); its
+Each case is a shipped scenario (``rlvsim/verify/cases/nesc_case_NN.toml``, the F-16
+cases ``nesc_case_11.toml`` ... ``nesc_case_13p1.toml`` ...; they fly the DAVE-ML
+controller of their ``[daveml_controller]`` section, trimmed first); its
 history is converted to the NESC column names and US customary units
 (:func:`nesc_columns`) and compared with the median of the NASA tools
 (:mod:`rlvsim.verify.reference`).
@@ -17,7 +19,7 @@ import xarray as xr
 from rlvsim.scenario import load_scenario
 from rlvsim.sim.run import simulate_open_loop
 from rlvsim.units import FT, KNOT, LBF, RANKINE, SLUG
-from rlvsim.verify.reference import NESC_CASES, VariableComparison, compare_to_reference
+from rlvsim.verify.reference import VariableComparison, case_id, case_key, compare_to_reference
 
 
 #: The variables the verification asserts (the issue's list); the others in
@@ -31,10 +33,9 @@ ASSERTED_VARIABLES: tuple[str, ...] = (
 )
 
 
-def case_name(case: int) -> str:
-    if case not in NESC_CASES:
-        raise ValueError(f"case: {case} is not an NESC check case; allowed: 1..10")
-    return f"nesc_case_{case:02d}"
+def case_name(case) -> str:
+    """``nesc_case_09``, ``nesc_case_13p1``, ... (ValueError naming the allowed ids)."""
+    return f"nesc_case_{case_key(case)}"
 
 
 def nesc_columns(ds: xr.Dataset) -> pd.DataFrame:
@@ -71,24 +72,66 @@ def nesc_columns(ds: xr.Dataset) -> pd.DataFrame:
     return frame
 
 
-def run_case(case: int) -> pd.DataFrame:
+#: The trim of each F-16 case flown in this process: case id -> (pitch rad, throttle, stick, residual)
+TRIMS: dict = {}
+
+
+def run_case(case) -> pd.DataFrame:
     """Fly NESC case ``case`` and return its NESC-format history."""
-    result = simulate_open_loop(load_scenario(case_name(case)))
+    scenario = load_scenario(case_name(case))
+    if scenario.spec.daveml_controller is not None:
+        from rlvsim.control.daveml_controller import simulate_daveml
+
+        result, trim = simulate_daveml(scenario)
+        TRIMS[case_id(case)] = trim
+    else:
+        result = simulate_open_loop(scenario)
     if not result.completed:
         raise RuntimeError(f"NESC case {case}: {result.status.description} at t = {result.t_fail} s")
     return nesc_columns(result.dataset)
 
 
-def write_case_csv(frame: pd.DataFrame, case: int, out_dir: str | Path) -> Path:
+def write_case_csv(frame: pd.DataFrame, case, out_dir: str | Path) -> Path:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    path = out / f"nesc_case_{case:02d}.csv"
+    path = out / f"{case_name(case)}.csv"
     frame.reset_index().to_csv(path, index=False, float_format="%.12g")
     return path
 
 
-def verify_case(case: int, out_dir: str | Path | None = None) -> list[VariableComparison]:
+def verify_case(case, out_dir: str | Path | None = None) -> list[VariableComparison]:
     frame = run_case(case)
     if out_dir is not None:
         write_case_csv(frame, case, out_dir)
     return compare_to_reference(case, frame)
+
+
+#: Verified variables of the F-16 cases that lie outside the tools' spread around the
+#: median, with the tool rlvsim sides with and why (docs/verification.md, "F-16
+#: cases"). ``sides_with`` checks the claim on every run: rlvsim is nearer that tool
+#: than any other tool is.
+SIDES_WITH: dict[tuple[str, str], tuple[str, str]] = {
+    **{(c, "dynamicPressure_lbf_ft2"): (
+        "05", "only tools 04 and 05 write it, so the median is their mean and the spread half their gap; "
+              "rlvsim computes qbar = rho V^2 / 2 from US76 and the true airspeed, as tool 05 does (its column "
+              "equals rho V^2 / 2 of its own density and airspeed columns); tool 04's does not (at t = 0 it "
+              "is 0.014 psf above rho V^2 / 2 of its own density and the start speed)")
+       for c in ("11", "12", "13p1", "13p2", "13p3", "13p4")},
+}
+
+
+def sides_with(case, frame: pd.DataFrame, variable: str, tool: str) -> tuple[float, float]:
+    """(max |rlvsim - tool|, min over the other tools of max |other - tool|) over the
+    case's compared times; rlvsim sides with ``tool`` when the first is the smaller."""
+    from rlvsim.verify.reference import ANGLE_VARIABLES, load_reference, wrap_deg
+
+    refs = load_reference(case)
+    t = refs[tool].index
+    base = refs[tool][variable]
+
+    def dev(x):
+        d = x.reindex(t) - base
+        return float(np.nanmax(np.abs(wrap_deg(d) if variable in ANGLE_VARIABLES else d)))
+
+    others = [dev(f[variable]) for k, f in refs.items() if k != tool and variable in f.columns]
+    return dev(frame[variable]), min(others)

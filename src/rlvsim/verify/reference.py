@@ -36,6 +36,11 @@ import pandas as pd
 
 __all__ = [
     "NESC_CASES",
+    "F16_CASES",
+    "ALL_CASES",
+    "case_id",
+    "case_key",
+    "reference_times",
     "NESC_VARIABLES",
     "ANGLE_VARIABLES",
     "REFERENCE_TIMES_S",
@@ -50,8 +55,20 @@ __all__ = [
     "wrap_deg",
 ]
 
-#: The NESC atmospheric check cases shipped with the package.
+#: The NESC atmospheric check cases 1-10 (sphere, brick, cannonball) shipped with the package.
 NESC_CASES: tuple[int, ...] = tuple(range(1, 11))
+#: The F-16 check cases (no case 14 exists), by their NESC names: 13p1 is case 13.1.
+F16_CASES: tuple[str, ...] = ("11", "12", "13p1", "13p2", "13p3", "13p4", "15", "16")
+#: Every shipped case id: ints 1..10, then the F-16 strings.
+ALL_CASES: tuple = (*NESC_CASES, *F16_CASES)
+#: End of the compared window (s) of each F-16 case: the end common to the three tools.
+F16_END_S: dict[str, float] = {"11": 180.0, "12": 180.0, "13p1": 20.0, "13p2": 20.0, "13p3": 30.0,
+                               "13p4": 60.0, "15": 180.0, "16": 180.0}
+#: Spacing (s) of the shipped and compared times of each F-16 case (the tools write every
+#: 0.1 s; the long cases are kept at a coarser spacing to keep the package small: the
+#: trim cases 11, 12 change over tens of seconds, the circles 15, 16 over seconds).
+F16_STEP_S: dict[str, float] = {"11": 1.0, "12": 1.0, "13p1": 0.1, "13p2": 0.1, "13p3": 0.1,
+                                "13p4": 0.2, "15": 0.5, "16": 0.5}
 
 #: The compared NESC output columns (all but ``time``), grouped as position, velocity
 #: relative to the Earth, attitude, body rates, gravity, atmosphere, air data, aero
@@ -128,27 +145,68 @@ def wrap_deg(angle_deg):
     return 180.0 - np.mod(180.0 - angle_deg, 360.0)
 
 
-def _check_case(case) -> int:
-    if isinstance(case, bool) or not isinstance(case, (int, np.integer)) or not (
-        NESC_CASES[0] <= case <= NESC_CASES[-1]
-    ):
-        raise ValueError(
-            f"NESC check case must be an integer in {NESC_CASES[0]}..{NESC_CASES[-1]}, "
-            f"got {case!r}"
-        )
-    return int(case)
+def case_id(case):
+    """The canonical id of a case: an int 1..10, or one of :data:`F16_CASES` (str).
+
+    Accepts an int, or text such as ``"9"``, ``"09"``, ``"13p1"``; 11, 12, 15, 16 as
+    ints are the F-16 cases' strings. ValueError, naming the allowed ids, otherwise.
+    """
+    if not isinstance(case, bool):
+        if isinstance(case, (int, np.integer)):
+            if NESC_CASES[0] <= case <= NESC_CASES[-1]:
+                return int(case)
+            if f"{int(case)}" in F16_CASES:
+                return f"{int(case)}"
+        elif isinstance(case, str):
+            text = case.strip().lower().replace(".", "p")
+            if text in F16_CASES:
+                return text
+            if text.isdigit():
+                return case_id(int(text))
+    raise ValueError(
+        f"NESC check case must be one of {NESC_CASES[0]}..{NESC_CASES[-1]}, "
+        f"{', '.join(F16_CASES)}; got {case!r}"
+    )
+
+
+def case_key(case) -> str:
+    """The case's part of file names: ``01`` .. ``10``, ``11``, ``13p1``, ..."""
+    c = case_id(case)
+    return f"{c:02d}" if isinstance(c, int) else c
+
+
+def reference_times(case) -> np.ndarray:
+    """The compared output times (s) of a case: 0.0, 0.1, ..., 30.0 for cases 1-10; for
+    the F-16 cases every :data:`F16_STEP_S` s up to the end common to the three tools
+    (:data:`F16_END_S`)."""
+    c = case_id(case)
+    if isinstance(c, int):
+        return REFERENCE_TIMES_S
+    return _f16_times(c)
 
 
 @functools.lru_cache(maxsize=None)
-def _read_case(case: int) -> dict[str, pd.DataFrame]:
+def _f16_times(c: str) -> np.ndarray:
+    k = int(round(F16_STEP_S[c] * 10))
+    t = np.arange(0, int(round(F16_END_S[c] * 10)) + 1, k) / 10.0
+    t.setflags(write=False)
+    return t
+
+
+def _check_case(case):
+    return case_id(case)
+
+
+@functools.lru_cache(maxsize=None)
+def _read_case(case) -> dict[str, pd.DataFrame]:
     """Tool id -> frame for one case, parsed once (callers must not modify them)."""
     # One child per step: a namespace package's MultiplexedPath takes no more (3.11).
-    resource = importlib.resources.files(_DATA_PACKAGE) / "data" / f"nesc_case_{case:02d}.csv.gz"
+    resource = importlib.resources.files(_DATA_PACKAGE) / "data" / f"nesc_case_{case_key(case)}.csv.gz"
     with resource.open("rb") as fh:
         text = pd.read_csv(fh, compression="gzip", dtype=str, keep_default_na=False)
     unknown = set(text.columns) - {"tool", "time", *NESC_VARIABLES}
     if unknown:
-        raise RuntimeError(f"nesc_case_{case:02d}.csv.gz has unexpected columns {unknown}")
+        raise RuntimeError(f"nesc_case_{case_key(case)}.csv.gz has unexpected columns {unknown}")
     # Python's float() rounds every printed decimal correctly, whatever the pandas
     # version's own parser does; an empty field (a column the tool lacks) is NaN.
     numbers = pd.DataFrame(
@@ -162,8 +220,9 @@ def _read_case(case: int) -> dict[str, pd.DataFrame]:
     for tool in sorted(set(text["tool"])):
         rows = numbers[(text["tool"] == tool).to_numpy()]
         data = rows.set_index("time").dropna(axis=1, how="all")
-        if not np.array_equal(data.index.to_numpy(), REFERENCE_TIMES_S):
-            raise RuntimeError(f"case {case} tool {tool}: times are not 0.0, 0.1, ..., 30.0 s")
+        times = reference_times(case)
+        if not np.array_equal(data.index.to_numpy(), times):
+            raise RuntimeError(f"case {case} tool {tool}: times are not 0.0, 0.1, ..., {times[-1]:.1f} s")
         refs[tool] = data
     return refs
 
@@ -191,7 +250,7 @@ class _VariableReference:
 @functools.lru_cache(maxsize=None)
 def _case_reference(case: int) -> dict[str, _VariableReference]:
     refs = _read_case(case)
-    median = reference_median(refs).reindex(pd.Index(REFERENCE_TIMES_S, name="time"))
+    median = reference_median(refs).reindex(pd.Index(reference_times(case), name="time"))
     out = {}
     for variable in median.columns:
         tools, values = _stack(refs, variable, median.index)
@@ -290,7 +349,7 @@ class VariableComparison:
     n_times: int = len(REFERENCE_TIMES_S)
 
 
-def _ours_on_grid(ours: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+def _ours_on_grid(ours: pd.DataFrame, grid: np.ndarray = REFERENCE_TIMES_S) -> tuple[np.ndarray, np.ndarray]:
     """(indices k of the matched reference times, row positions in ``ours``)."""
     if not isinstance(ours, pd.DataFrame):
         raise TypeError(f"ours must be a pandas DataFrame indexed by time (s), got {type(ours)}")
@@ -306,7 +365,6 @@ def _ours_on_grid(ours: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError("ours has duplicate times in its index")
     if ts.size == 0:
         raise ValueError("ours has no rows")
-    grid = REFERENCE_TIMES_S
     after = np.searchsorted(ts, grid)
     left = np.clip(after - 1, 0, ts.size - 1)
     right = np.clip(after, 0, ts.size - 1)
@@ -314,7 +372,7 @@ def _ours_on_grid(ours: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
     matched = np.abs(ts[nearest] - grid) <= TIME_TOLERANCE_S
     if not matched.any():
         raise ValueError(
-            "ours has no rows at the NESC output times 0.0, 0.1, ..., 30.0 s "
+            f"ours has no rows at the NESC output times 0.0, 0.1, ..., {grid[-1]:.1f} s "
             f"(matched within {TIME_TOLERANCE_S} s)"
         )
     return np.flatnonzero(matched), order[nearest[matched]]
@@ -361,8 +419,9 @@ def compare_to_reference(case: int, ours: pd.DataFrame) -> list[VariableComparis
     1e-8..5e-8 deg; without the margin the verdict would rest on those last digits. A NaN in
     ``ours`` at a compared time is a failure (``ours_max_dev`` is then NaN).
     """
-    reference = _case_reference(_check_case(case))
-    grid_k, ours_rows = _ours_on_grid(ours)
+    case = _check_case(case)
+    reference = _case_reference(case)
+    grid_k, ours_rows = _ours_on_grid(ours, reference_times(case))
     duplicated = sorted(set(ours.columns[ours.columns.duplicated()]) & set(NESC_VARIABLES))
     if duplicated:
         raise ValueError(f"ours has duplicate columns {duplicated}")
