@@ -40,24 +40,26 @@ def _fail(message: str, code: int = 2):
 def run_command(
     scenario: str = typer.Argument(..., help="Scenario: a TOML path or a shipped name (see `rlvsim list`)."),
     controller: str = typer.Option("cafhc", "--controller", "-c",
-                                   help="Controller: cafhc, afhc, or none (open loop, the scenario's schedule)."),
+                                   help="Controller: a registered name (`rlvsim list`), path/to/file.py:ClassName, "
+                                        "or none (open loop, the scenario's schedule)."),
+    controller_params: Optional[Path] = typer.Option(None, "--controller-params",
+                                                     help="TOML file with the controller's parameters "
+                                                          "(instead of the scenario's [controllers.NAME])."),
     out: Path = typer.Option(Path("results"), "--out", "-o", help="Output folder."),
 ):
     """Simulate a scenario and write DIR/<scenario>_<controller>.nc."""
     from rlvsim.scenario import load_scenario
-    from rlvsim.control.registry import controller_names
     from rlvsim.sim.run import simulate
 
-    if controller not in controller_names():
-        _fail(f"--controller: unknown controller {controller!r}; allowed: {', '.join(controller_names())}")
     try:
         sc = load_scenario(scenario)
-        if controller != "none" and sc.spec.cafhc is None:
-            controller = "none" if sc.spec.open_loop is not None else controller
+        if controller != "none" and not sc.has_reference and sc.spec.open_loop is not None:
+            controller = "none"
         with console.status(f"simulating {sc.name} with {controller} ..."):
-            result = simulate(sc, controller)
+            result = simulate(sc, controller, params=controller_params)
     except InputError as exc:
         _fail(str(exc))
+    controller = result.controller
     path = result.to_netcdf(out / f"{sc.name}_{controller}.nc")
     if controller != "none":
         fig = result.plot()
@@ -128,6 +130,60 @@ def _summary_table(table, title: str) -> Table:
     return t
 
 
+@app.command("compare")
+def compare_command(
+    scenarios: list[str] = typer.Argument(..., help="Scenarios: shipped names or TOML paths."),
+    controllers: str = typer.Option("cafhc,afhc", "--controllers", "-c",
+                                    help="Comma-separated controllers: registered names or path/to/file.py:ClassName."),
+    out: Path = typer.Option(Path("results/compare"), "--out", "-o", help="Output folder."),
+    t_start: float = typer.Option(2.0, "--t-start", help="Start of the metrics window (s)."),
+):
+    """Fly every scenario with every controller; standard metrics, overlay figures, report."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from rlvsim.analysis.compare import compare
+
+    names = [c.strip() for c in controllers.split(",") if c.strip()]
+    if not names:
+        _fail("--controllers: give one or more controllers, comma-separated")
+    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                  TimeElapsedColumn(), console=console, transient=True) as progress:
+        task = progress.add_task("simulating", total=len(scenarios) * len(names) + 1)
+        started = []
+
+        def step(label: str):
+            if started:
+                progress.advance(task)
+            started.append(label)
+            progress.update(task, description=label)
+
+        try:
+            done = compare(scenarios, names, out=out, t_start=t_start, progress=step)
+        except InputError as exc:
+            _fail(str(exc))
+        progress.advance(task)
+    from rich import box
+
+    m = done.metrics
+    cols = (("controller", "ctrl"), ("channel", "ch"), ("iae", "IAE"), ("max_abs_error", "max"),
+            ("rms_error", "rms"), ("settling_time", "t_s"), ("overshoot", "OS%"), ("total_variation", "TV"),
+            ("time_at_limit", "t_lim"))
+    for scenario in dict.fromkeys(m["scenario"]):
+        table = Table(title=f"{scenario}: errors (deg, deg s) after {t_start:g} s, settling (s), overshoot (%), "
+                            "commanded-deflection variation (deg), time at limit (s)",
+                      title_justify="left", box=box.SIMPLE, padding=(0, 1))
+        for key, head in cols:
+            table.add_column(head, justify="left" if key in ("controller", "channel") else "right", no_wrap=True)
+        for r in m[m["scenario"] == scenario].itertuples(index=False):
+            row = []
+            for key, _ in cols:
+                v = getattr(r, key)
+                row.append(v if isinstance(v, str) else ("n/a" if not np.isfinite(v) else f"{v:.3g}"))
+            table.add_row(*row)
+        console.print(table)
+    console.print(f"wrote {len(done.files)} files (runs, metrics.csv, metrics.md, figures, report.html) in {out}")
+
+
 @app.command("list")
 def list_command():
     """List the shipped vehicles and scenarios."""
@@ -136,6 +192,10 @@ def list_command():
 
     console.print("[bold]vehicles:[/] " + ", ".join(available_vehicles()))
     console.print("[bold]scenarios:[/] " + ", ".join(shipped_scenarios()))
+    from rlvsim.control.registry import controller_names
+
+    console.print("[bold]controllers:[/] " + ", ".join(controller_names())
+                  + " (or path/to/file.py:ClassName)")
     console.print("[bold]NESC check cases:[/] nesc_case_01 .. nesc_case_10, F-16: nesc_case_11, 12, 13p1 .. 13p4, "
                   "15, 16 (`rlvsim verify nesc`)")
     from rlvsim.campaign.spec import shipped_campaigns
