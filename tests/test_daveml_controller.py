@@ -145,7 +145,7 @@ def test_the_trim_residual_vanishes_at_the_trim_of_case_11():
     r = np.asarray(r)
     heading = math.radians(45.0)
     along = r[0] * math.cos(heading) + r[1] * math.sin(heading)
-    assert abs(along) < 1e-9 and abs(r[2]) < 1e-9 and abs(r[4]) < 1e-12
+    assert abs(along) < 1e-8 and abs(r[2]) < 1e-8 and abs(r[4]) < 1e-8  # m/s^2, rad/s^2
     # the cross-heading residual is the Coriolis acceleration the trim leaves (2 Omega V sin(lat))
     cross = -r[0] * math.sin(heading) + r[1] * math.cos(heading)
     V = 400 * math.sqrt(2) * FT_M

@@ -330,7 +330,12 @@ def setup(scenario):
     # the start's equivalent airspeed: it does not depend on the pitch (V and altitude are held)
     params = params_at(z, float(meas_guess.true_airspeed * jnp.sqrt(meas_guess.density / 1.225)))
     if c.trim:
-        z, x0, r = trim_level(ctrl, params, plant, start, z)
+        # first with the controller off (no LQR feedback: robust from any pitch guess), then,
+        # from there, in the case's mode (the autopilot's LQR saturates far from the trim)
+        off = dataclasses.replace(params, sas_on=jnp.zeros(()), autopilot_on=jnp.zeros(()))
+        z, x0, r = trim_level(ctrl, off, plant, start, z)
+        if c.autopilot or c.stability_augmentation:
+            z, x0, r = trim_level(ctrl, params, plant, start, z)
         trim = (float(z[0]), float(z[1]), float(z[2]), r)
     else:
         x0 = build_state(z[0])

@@ -117,6 +117,12 @@ SIDES_WITH: dict[tuple[str, str], tuple[str, str]] = {
               "equals rho V^2 / 2 of its own density and airspeed columns); tool 04's does not (at t = 0 it "
               "is 0.014 psf above rho V^2 / 2 of its own density and the start speed)")
        for c in ("11", "12", "13p1", "13p2", "13p3", "13p4")},
+    ("15", "feVelocity_ft_s_Z"): (
+        "02", "the roll-in of the first 3 s at 89.95 deg N: the start is at rest relative to local NED, which "
+              "turns at 1.76 deg/s relative to the Earth there; rlvsim feeds the aerodynamics and the SAS the "
+              "rates relative to the air mass (the Earth), so they see that turn from t = 0; its sink rate "
+              "follows tool 05's 0.1-0.2 ft/s later, as tool 02's does (at the equator, case 16, where the "
+              "frames coincide, rlvsim is inside the spread)"),
 }
 
 
