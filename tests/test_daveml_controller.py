@@ -146,10 +146,15 @@ def test_the_trim_residual_vanishes_at_the_trim_of_case_11():
     heading = math.radians(45.0)
     along = r[0] * math.cos(heading) + r[1] * math.sin(heading)
     assert abs(along) < 1e-8 and abs(r[2]) < 1e-8 and abs(r[4]) < 1e-8  # m/s^2, rad/s^2
-    # the cross-heading residual is the Coriolis acceleration the trim leaves (2 Omega V sin(lat))
+    # the cross-heading residual is what the trim leaves to the symmetry: the Coriolis
+    # acceleration 2 Omega V sin(lat) and the turn of local NED along the constant-heading
+    # path, V v_E tan(lat) / (R_N + h)
     cross = -r[0] * math.sin(heading) + r[1] * math.cos(heading)
-    V = 400 * math.sqrt(2) * FT_M
-    assert cross == pytest.approx(2 * 7.292115e-5 * V * math.sin(math.radians(36.01916667)), rel=0.02)
+    V, lat = 400 * math.sqrt(2) * FT_M, math.radians(36.01916667)
+    e2 = (1 / 298.257223563) * (2 - 1 / 298.257223563)
+    RN = 6378137.0 / math.sqrt(1 - e2 * math.sin(lat) ** 2)
+    expected = 2 * 7.292115e-5 * V * math.sin(lat) + V * 400 * FT_M * math.tan(lat) / (RN + 10013 * FT_M)
+    assert cross == pytest.approx(expected, rel=1e-3)
     # the run starts at the trimmed surfaces and throttle, SAS and autopilot off
     assert float(params.throttle_trim) == throttle and float(params.autopilot_on) == 0.0
     rr, _ = trim_residual(ctrl, params, plant, dict(

@@ -65,10 +65,13 @@ def test_f16_side_step_and_heading_change(nesc_frames):
     f = nesc_frames("13p3")
     assert f["eulerAngle_deg_Yaw"].iloc[-1] == pytest.approx(59.9, abs=0.3)
     assert f["eulerAngle_deg_Roll"].max() == pytest.approx(35.0, abs=3.0)
-    f = nesc_frames("13p4")
-    lat0, lon0 = np.radians(f["latitude_deg"].iloc[0]), np.radians(f["longitude_deg"].iloc[0])
-    lat, lon = np.radians(f["latitude_deg"].iloc[-1]), np.radians(f["longitude_deg"].iloc[-1])
-    north = (lat - lat0) * 20.9e6
-    east = (lon - lon0) * 20.9e6 * math.cos(lat0)
-    right = -north * math.sin(math.radians(45)) + east * math.cos(math.radians(45))
-    assert right == pytest.approx(2000.0, abs=60.0)
+
+    def right_of_start_line(f):  # ft, flat-Earth estimate good to a few per cent
+        lat0, lon0 = np.radians(f["latitude_deg"].iloc[0]), np.radians(f["longitude_deg"].iloc[0])
+        lat, lon = np.radians(f["latitude_deg"].iloc[-1]), np.radians(f["longitude_deg"].iloc[-1])
+        north, east = (lat - lat0) * 20.9e6, (lon - lon0) * 20.9e6 * math.cos(lat0)
+        return -north * math.sin(math.radians(45)) + east * math.cos(math.radians(45))
+
+    ours = right_of_start_line(nesc_frames("13p4"))
+    tool05 = right_of_start_line(load_reference("13p4")["05"])
+    assert ours == pytest.approx(tool05, abs=20.0) and 1800.0 < ours < 2100.0
