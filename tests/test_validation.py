@@ -96,8 +96,8 @@ def test_command_line_refuses_bad_file_with_exit_2(tmp_path):
     assert "Traceback" not in result.output
     result = CliRunner().invoke(app, ["run", "no_such_scenario"])
     assert result.exit_code == 2 and "neither a file nor a shipped scenario" in result.output
-    result = CliRunner().invoke(app, ["verify", "nesc", "--case", "11"])
-    assert result.exit_code == 2 and "allowed: 1..10" in result.output
+    result = CliRunner().invoke(app, ["verify", "nesc", "--case", "14"])  # no case 14 exists
+    assert result.exit_code == 2 and "allowed: 1..10, 11, 12, 13p1" in result.output
     (tmp_path / "broken.toml").write_text("[scenario\nname=")
     result = CliRunner().invoke(app, ["run", str(tmp_path / "broken.toml")])
     assert result.exit_code == 2 and "not valid TOML" in result.output
