@@ -8,6 +8,8 @@ import re
 from pathlib import Path
 
 import pytest
+
+from rlvsim.vehicle.model import available_vehicles
 from typer.testing import CliRunner
 
 from rlvsim.campaign.spec import load_campaign, resolve_campaign_path
@@ -125,7 +127,8 @@ def test_vehicle_is_resolved_next_to_the_scenario_only(tmp_path, monkeypatch):
     assert info.value.lines() == [
         f"{scenario}: scenario.vehicle: no such file '{tmp_path / 'here' / 'veh.toml'}' (a path is relative to "
         "the folder of the file that names it); allowed: an existing TOML file or a shipped vehicle "
-        "(nesc_brick, nesc_brick_damped, nesc_sphere, nesc_sphere_dragless, rlv_mao2019, rlv_mao2019_per_deg)"]
+        f"({', '.join(available_vehicles())})"]
+    assert "rlv_mao2019" in available_vehicles()
     (tmp_path / "here" / "veh.toml").write_text(VEHICLE)
     assert float(load_scenario(scenario).vehicle.mass.mass) == 7500.0
     assert float(load_scenario("case2").vehicle.mass.mass) == 7500.0  # shipped names still work
