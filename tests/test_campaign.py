@@ -111,7 +111,7 @@ def _bad(mutate, match):
      r"effectiveness: not used by a stuck fault"),
     (lambda d: d["fault"].append(dict(d["fault"][0])), r"fault\[2\]\.surface: elevator has a fault already"),
     (lambda d: d["fault"][0].update(probability=1.5), r"fault\[0\]\.probability: 1\.5 \(float\) is not allowed; allowed: less than or equal to 1"),
-    (lambda d: d["campaign"].update(controllers=["pid"]), r"campaign.controllers\[0\]: unknown controller 'pid'"),
+    (lambda d: d["campaign"].update(controllers=["mpc"]), r"campaign.controllers\[0\]: unknown controller 'mpc'"),
     (lambda d: d["campaign"].update(runs=0), r"campaign\.runs"),
     (lambda d: d["campaign"].update(seeds=3), r"campaign\.seeds: unknown key; allowed keys here: name, "),
     (lambda d: d["campaign"].update(scenario="case9"), r"campaign\.scenario: 'case9' is not a shipped scenario; allowed: case1, .*case2"),
@@ -428,3 +428,15 @@ def test_diverging_runs_are_stored_with_status_and_time(tmp_path):
     worst = pd.read_csv(paths["worst_runs"])
     assert list(worst["status"]) == [name] * 4
     assert worst["t_fail_s"].is_monotonic_increasing
+
+
+def test_a_baseline_controller_flies_a_campaign(tmp_path):
+    """Campaigns accept any registered controller: LQR beside CAFHC, one store."""
+    summary = run_campaign(small(controllers=["cafhc", "lqr"], runs=4), tmp_path / "s", workers=0, progress=False)
+    assert summary.chunks_computed == 2
+    store = CampaignStore.open(tmp_path / "s")
+    assert list(store.controllers) == ["cafhc", "lqr"]
+    status = np.asarray(store.group["status"][...])
+    assert status.shape[0] == 2 and np.all(status == 0)  # both controllers completed every run
+    err = np.asarray(store.group["max_abs_error_deg"][...])  # (controller, run, channel)
+    assert np.all(np.isfinite(err)) and not np.array_equal(err[0], err[1])  # two different controllers flew
