@@ -56,32 +56,41 @@ def test_substeps_agree_with_single_steps():
         np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-15)
 
 
-def test_a_tiny_step_is_refused_before_it_runs():
+def _unchecked(sc, **simulation):
+    """``sc`` with simulation settings that the file check would refuse: the run-time guards
+    are a second line (for scenarios built in Python), tested on their own."""
+    sim = sc.spec.simulation.model_copy(update=simulation)
+    sc.spec = sc.spec.model_copy(update={"simulation": sim})
+    return sc
+
+
+def test_a_tiny_step_is_refused_at_load_and_before_it_runs():
     from rlvsim.sim.run import simulate
 
-    sc = _case2(step=(1e-8, "s"))
+    with pytest.raises(InputError, match=r"simulation.step"):
+        _case2(step=(1e-8, "s"))  # the file check
+    sc = _unchecked(_case2(), step=1e-8)
     with pytest.raises(InputError, match=r"case2.toml: simulation.step: 1e-08 s over 25 s is 2.5e\+09 integration "
                                          r"steps; allowed: at most 1e\+08 per run"):
         simulate(sc, "cafhc")
     d = load_toml(resolve_scenario_path("nesc_case_06"))
-    d["simulation"]["step"] = {"value": 1e-8, "unit": "s"}
-    d["simulation"]["output_interval"] = {"value": 0.1, "unit": "s"}
+    sc6 = _unchecked(scenario_from_dict(d, source="nesc6.toml"), step=1e-8, output_interval=0.1)
     with pytest.raises(InputError, match="integration steps"):
-        simulate(scenario_from_dict(d, source="nesc6.toml"), "none")  # open loop too
+        simulate(sc6, "none")  # open loop too
 
 
 def test_a_huge_history_is_refused_with_a_way_to_decimate(monkeypatch):
     import rlvsim.sim.run as run
 
-    monkeypatch.setattr(run, "available_memory_bytes", lambda: 2 * 2**30)  # 1 GiB allowed
-    sc = _case2(duration=(20000.0, "s"))
-    with pytest.raises(InputError, match=r"case2.toml: simulation.output_interval: the history of 2000001 samples "
-                                         r"\(96 recorded values x 8 bytes\) needs about 1.43 GiB; allowed: 1 GiB "
-                                         r"\(half the available memory\). Decimate: raise simulation.output_interval "
-                                         r"\(now 0.01 s"):
+    monkeypatch.setattr(run, "available_memory_bytes", lambda: 2 * 2**20)  # 1 MiB allowed
+    sc = _case2()  # 2501 samples x 96 values x 8 bytes = 1.83 MiB of history
+    with pytest.raises(InputError, match=r"case2.toml: simulation.output_interval: the history of 2501 samples "
+                                         r"\(96 recorded values x 8 bytes\) needs about 0.00179 GiB; allowed: "
+                                         r"0.000977 GiB \(half the available memory\). Decimate: raise "
+                                         r"simulation.output_interval \(now 0.01 s"):
         run.simulate(sc, "cafhc")
-    ok = _case2(duration=(20000.0, "s"), output_interval=(0.1, "s"))
-    assert run.check_history_memory(ok, run.closed_loop_spec(ok)) < 2**30  # decimated: it fits
+    ok = _case2(output_interval=(0.1, "s"))
+    assert run.check_history_memory(ok, run.closed_loop_spec(ok)) < 2**20  # decimated: it fits
 
 
 def test_a_campaign_whose_batches_do_not_fit_is_refused_before_any_file(monkeypatch, tmp_path):
