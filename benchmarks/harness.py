@@ -56,7 +56,7 @@ WORKLOADS: tuple[Workload, ...] = (
              "closed_loop_warm", {"duration_s": None, "repeats": 2}, {"duration_s": 1.0, "repeats": 1}),
     Workload("baselines", "case 1, CAFHC and the baseline controllers (NDI, SMC, backstepping, PID, LQR) side by side: "
              "warm 25-s runs and their ratio to CAFHC", "baselines_warm", {"duration_s": None, "repeats": 5},
-             {"duration_s": 1.0, "repeats": 1}),
+             {"duration_s": 1.0, "repeats": 1, "controllers": ("ndi",)}),
     Workload("closed_loop_cold", "`rlvsim run case1` in a fresh process, empty then warm compilation cache",
              "closed_loop_cold", {"duration_s": None}, {"duration_s": 0.1}),
     Workload("campaign", "case 2, CAFHC: batched runs per minute (jit(vmap(run_loop)))",

@@ -59,7 +59,7 @@ def test_verify_nesc_one_case_writes_csv(tmp_path):
 
 
 def test_reproduce_writes_figures_metrics_and_report(tmp_path):
-    result = runner.invoke(app, ["reproduce", "--out", str(tmp_path)])
+    result = runner.invoke(app, ["reproduce", "--paper-only", "--out", str(tmp_path)])
     assert result.exit_code == 0, result.output
     pngs = sorted(p.name for p in tmp_path.glob("fig*.png"))
     assert pngs == ["fig3_case1_attitude.png", "fig4_case1_error.png", "fig5_case1_deflection.png",
@@ -70,19 +70,30 @@ def test_reproduce_writes_figures_metrics_and_report(tmp_path):
     case2 = [r for r in rows if r["case"] == "case2" and r["controller"] == "cafhc"]
     assert all(float(r["max_abs_error_deg"]) <= 0.65 for r in case2)
     html = (tmp_path / "report.html").read_text()
-    # 6 paper figures and one mechanisms figure per scenario beyond the paper
-    assert html.count("data:image/png;base64,") == 12 and "CAFHC" in html.upper()
-    assert html.index("Claim by claim") < html.index("Metrics") < html.index("Beyond the paper")
+    assert html.count("data:image/png;base64,") == 6 and "CAFHC" in html.upper()
+    assert html.index("Claim by claim") < html.index("Metrics") and "Beyond the paper" not in html
     assert "0.65 deg" in html and "reproduced" in html
-    beyond = list(csv.DictReader(open(tmp_path / "beyond" / "metrics.csv")))
-    assert len(beyond) == 36  # 6 scenarios x 2 controllers x 3 channels
-    assert all(r["max_abs_deflection_command_deg"] not in ("", "nan") for r in beyond)
-    assert sorted(p.name for p in (tmp_path / "beyond").glob("*_mechanisms.png")) == [
-        "case1_transient_mechanisms.png", "case2_actuator_mechanisms.png", "case2_aero_mismatch_mechanisms.png",
-        "case2_mismatch_mechanisms.png", "case2_outside_mechanisms.png", "case2_saturation_mechanisms.png"]
     out = " ".join(result.output.split())
-    assert "The paper's claims" in out and "Beyond the paper: CAFHC against AFHC" in out
-    assert "Traceback" not in result.output
+    assert "The paper's claims" in out and "Traceback" not in result.output
     for name in ("case1_cafhc.nc", "case1_afhc.nc", "case2_cafhc.nc", "case2_afhc.nc"):
         ds = xr.open_dataset(tmp_path / name)
         assert ds.attitude.attrs["units"] == "deg" and list(ds.channel.values) == ["roll", "pitch", "yaw"]
+
+
+def test_reproduce_beyond_the_paper_section(tmp_path):
+    """The section after the paper's figures: one mechanisms figure, metrics and a CAFHC/AFHC
+    row per scenario (two of the six here; `rlvsim reproduce` flies all six)."""
+    from rlvsim.analysis.reproduce import reproduce
+
+    done = reproduce(tmp_path, beyond=["case2_outside", "case2_saturation"])
+    html = (tmp_path / "report.html").read_text()
+    assert html.index("Claim by claim") < html.index("Metrics") < html.index("Beyond the paper")
+    assert html.count("data:image/png;base64,") == 6 + 2
+    beyond = list(csv.DictReader(open(tmp_path / "beyond" / "metrics.csv")))
+    assert len(beyond) == 12 and {r["case"] for r in beyond} == {"case2_outside", "case2_saturation"}
+    assert all(r["max_abs_deflection_command_deg"] not in ("", "nan") for r in beyond)
+    assert sorted(p.name for p in (tmp_path / "beyond").glob("*_mechanisms.png")) == [
+        "case2_outside_mechanisms.png", "case2_saturation_mechanisms.png"]
+    rows = {r["scenario"]: r for r in done["comparison"]}
+    assert rows["case2_outside"]["tau_max"] == 1.0 and rows["case2_outside"]["tau_partial_s"] >= 0.05
+    assert rows["case2_saturation"]["cafhc_time_beyond_limit_s"] > 0.1

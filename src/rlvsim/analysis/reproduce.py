@@ -36,11 +36,12 @@ COMPARISON_HEADERS = {
 }
 
 
-def reproduce(out: Path, progress: Callable[[str], None] | None = None, beyond: bool = True) -> dict:
+def reproduce(out: Path, progress: Callable[[str], None] | None = None, beyond=True) -> dict:
     """Fly everything, write runs, figures, metrics and ``report.html`` into ``out``.
 
-    ``progress(label)`` is called before each run with the run's name and once more
-    with ``"figures and report"``. Returns the paths and tables written."""
+    ``beyond``: True for every scenario of ``BEYOND_THE_PAPER``, False for none, or a
+    list of some of them. ``progress(label)`` is called before each run with the run's
+    name and once more with ``"figures and report"``. Returns the paths and tables written."""
     from rlvsim.analysis.claims import compare_pair, paper_claims
     from rlvsim.analysis.metrics import metrics_table, write_metrics
     from rlvsim.analysis.plots import DPI, figure_mechanisms, paper_figures
@@ -49,7 +50,10 @@ def reproduce(out: Path, progress: Callable[[str], None] | None = None, beyond: 
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    scenarios = list(PAPER_CASES) + (list(BEYOND_THE_PAPER) if beyond else [])
+    if beyond is True:
+        beyond = list(BEYOND_THE_PAPER)
+    beyond = [s for s in (beyond or []) if s in BEYOND_THE_PAPER]
+    scenarios = list(PAPER_CASES) + beyond
     runs: dict[str, dict] = {s: {} for s in scenarios}
     for scenario in scenarios:
         for ctrl in CONTROLLERS:
@@ -67,10 +71,11 @@ def reproduce(out: Path, progress: Callable[[str], None] | None = None, beyond: 
     sections, comparison = [], []
     if beyond:
         beyond_dir = out / "beyond"
-        beyond_table = metrics_table([runs[s][k] for s in BEYOND_THE_PAPER for k in CONTROLLERS])
+        beyond_table = metrics_table([runs[s][k] for s in beyond for k in CONTROLLERS])
         write_metrics(beyond_table, beyond_dir)
         mech_figs = []
-        for s, what in BEYOND_THE_PAPER.items():
+        for s in beyond:
+            what = BEYOND_THE_PAPER[s]
             zoom = ZOOM.get(s)
             label = f"{s}: {what}" + (f" (first {zoom:g} s)" if zoom else "")
             fig = figure_mechanisms(runs[s], label, t_max=zoom)
