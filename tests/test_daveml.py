@@ -506,7 +506,7 @@ def test_hostile_xml_refused(tmp_path):
         loads_daveml(HEAD + "<variableDef>\n</DAVEfunc>", "broken.dml")
     with pytest.raises(InputError, match="the root element must be <DAVEfunc"):
         loads_daveml('<?xml version="1.0"?><root/>', "root.dml")
-    with pytest.raises(InputError, match="cannot read the DAVE-ML file"):
+    with pytest.raises(InputError, match=r"missing.dml: no such file"):
         load_daveml(tmp_path / "missing.dml")
 
 
@@ -553,3 +553,24 @@ def test_check_data_refusals():
         check_shot(ok, "z")
     with pytest.raises(InputError, match="a check output needs a <tol>"):
         loads_daveml(dml(body + shot().replace("<tol>1e-9</tol>", "")), "c.dml")
+
+
+def test_daveml_files_are_read_through_the_projects_loader(tmp_path):
+    """A missing or oversized DAVE-ML file is refused like any input file (config.read_input_file)."""
+    import rlvsim.vehicle.daveml._xml as x
+    from rlvsim.config import InputError
+    from rlvsim.vehicle.daveml import load_daveml
+
+    with pytest.raises(InputError, match=r"absent.dml: no such file"):
+        load_daveml(tmp_path / "absent.dml")
+    with pytest.raises(InputError, match="not a regular file; allowed: a DAVE-ML"):
+        load_daveml(tmp_path)
+    big = tmp_path / "big.dml"
+    big.write_bytes(b"<DAVEfunc>" + b" " * 2048 + b"</DAVEfunc>")
+    old = x.MAX_DAVEML_BYTES
+    try:
+        x.MAX_DAVEML_BYTES = 1024
+        with pytest.raises(InputError, match="big.dml: larger than"):
+            load_daveml(big)
+    finally:
+        x.MAX_DAVEML_BYTES = old

@@ -351,9 +351,11 @@ def _check_tree(value: Any, source: str, path: str, depth: int):
             _check_tree(v, source, f"{path}.{k}" if path else k, depth + 1)
 
 
-def load_toml(path: str | Path) -> dict:
-    """Read a TOML file: every way it can fail is an :class:`InputError` naming the file
-    (and the field, for a value beyond the limits above)."""
+def read_input_file(path: str | Path, kind: str = "a TOML file", max_bytes: int = None) -> bytes:
+    """The bytes of an input file: a missing, unreadable, odd (a folder, a name too long)
+    or oversized file is an :class:`InputError` naming it. Every input file of rlvsim is
+    read here (TOML through :func:`load_toml`, DAVE-ML through its reader)."""
+    max_bytes = MAX_FILE_BYTES if max_bytes is None else max_bytes
     path = Path(path)
     source = str(path)
     if not _is_file(path):
@@ -361,15 +363,25 @@ def load_toml(path: str | Path) -> dict:
             there = path.exists()
         except (OSError, ValueError):
             there = False
-        raise InputError.at(source, None, "not a regular file; allowed: a TOML file" if there else "no such file")
+        raise InputError.at(source, None, f"not a regular file; allowed: {kind}" if there else "no such file")
     try:
         with path.open("rb") as fh:
-            data = fh.read(MAX_FILE_BYTES + 1)
+            data = fh.read(max_bytes + 1)
     except OSError as exc:
         raise InputError.at(source, None, f"cannot be read ({exc.strerror or exc})") from None
-    if len(data) > MAX_FILE_BYTES:
-        raise InputError.at(source, None, f"larger than {MAX_FILE_BYTES // 1024 // 1024} MiB; allowed: smaller "
-                            "files (an input file holds settings, not data)")
+    if len(data) > max_bytes:
+        raise InputError.at(source, None, f"larger than {max_bytes // 1024 // 1024} MiB; allowed: smaller "
+                            "files (an input file holds settings, not data)" if kind == "a TOML file" else
+                            f"larger than {max_bytes // 1024 // 1024} MiB; allowed: {kind} of at most that size")
+    return data
+
+
+def load_toml(path: str | Path) -> dict:
+    """Read a TOML file: every way it can fail is an :class:`InputError` naming the file
+    (and the field, for a value beyond the limits above)."""
+    path = Path(path)
+    source = str(path)
+    data = read_input_file(path)
     text = _decode(path, data)
     try:
         doc = tomllib.loads(text)

@@ -86,14 +86,18 @@ def parse_bytes(data: bytes, file: str):
     return root
 
 
+#: an aerodynamic database can be large; NASA's F-16 aero file is 0.17 MiB
+MAX_DAVEML_BYTES = 64 * 2**20
+
+
 def read_source(source) -> tuple[bytes, str]:
     """Bytes and display name of a path (str, Path) or an importlib Traversable."""
     if isinstance(source, (str, Path)):
+        from rlvsim.config import read_input_file
+
         path = Path(source)
-        try:
-            return path.read_bytes(), str(path)
-        except OSError as exc:
-            raise InputError(f"{path}: cannot read the DAVE-ML file ({exc.strerror})") from None
+        # the project's one way of reading an input file (existence, size, odd names)
+        return read_input_file(path, "a DAVE-ML (AIAA S-119) file", MAX_DAVEML_BYTES), str(path)
     if hasattr(source, "read_bytes"):
         return source.read_bytes(), str(source)
     raise InputError(f"DAVE-ML source: {source!r} is not a path")
