@@ -116,22 +116,14 @@ def run_command(
         raise typer.Exit(1)
 
 
-@app.command("reproduce")
-def reproduce_command(
-    out: Path = typer.Option(Path("results/paper"), "--out", "-o", help="Output folder."),
-    beyond: bool = typer.Option(True, "--beyond/--paper-only",
-                                help="Also fly the scenarios beyond the paper (the report's last section)."),
-):
-    """Reproduce the paper: both flight cases with CAFHC and AFHC, Figures 3-8, metrics, report;
-    then the scenarios beyond the paper that make CAFHC's compound parts act."""
+def _with_progress(total: int, work):
+    """Run ``work(step)`` under a progress bar of ``total`` steps; ``work`` calls
+    ``step(label)`` as it starts each item, and the bar names the item in progress."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from rlvsim.analysis.reproduce import BEYOND_THE_PAPER, CONTROLLERS, PAPER_CASES, reproduce
-
-    n_runs = len(CONTROLLERS) * (len(PAPER_CASES) + (len(BEYOND_THE_PAPER) if beyond else 0))
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
                   TimeElapsedColumn(), console=console, transient=True) as progress:
-        task = progress.add_task("simulating", total=n_runs + 1)
+        task = progress.add_task("simulating", total=total)
         started = []
 
         def step(label: str):
@@ -141,10 +133,25 @@ def reproduce_command(
             progress.update(task, description=label)
 
         try:
-            done = reproduce(out, progress=step, beyond=beyond)
+            done = work(step)
         except InputError as exc:
             _fail(exc)
         progress.advance(task)
+    return done
+
+
+@app.command("reproduce")
+def reproduce_command(
+    out: Path = typer.Option(Path("results/paper"), "--out", "-o", help="Output folder."),
+    beyond: bool = typer.Option(True, "--beyond/--paper-only",
+                                help="Also fly the scenarios beyond the paper (the report's last section)."),
+):
+    """Reproduce the paper: both flight cases with CAFHC and AFHC, Figures 3-8, metrics, report;
+    then the scenarios beyond the paper that make CAFHC's compound parts act."""
+    from rlvsim.analysis.reproduce import BEYOND_THE_PAPER, CONTROLLERS, PAPER_CASES, reproduce
+
+    n_runs = len(CONTROLLERS) * (len(PAPER_CASES) + (len(BEYOND_THE_PAPER) if beyond else 0))
+    done = _with_progress(n_runs + 1, lambda step: reproduce(out, progress=step, beyond=beyond))
     console.print(_summary_table(done["table"], "The paper's cases (errors after 2 s; deflections as commanded)"))
     if done["comparison"]:
         cmp = Table(title="Beyond the paper: CAFHC against AFHC", title_justify="left")
@@ -184,29 +191,13 @@ def compare_command(
     t_start: float = typer.Option(2.0, "--t-start", help="Start of the metrics window (s)."),
 ):
     """Fly every scenario with every controller; standard metrics, overlay figures, report."""
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
     from rlvsim.analysis.compare import compare
 
     names = [c.strip() for c in controllers.split(",") if c.strip()]
     if not names:
         _fail("--controllers: give one or more controllers, comma-separated")
-    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
-                  TimeElapsedColumn(), console=console, transient=True) as progress:
-        task = progress.add_task("simulating", total=len(scenarios) * len(names) + 1)
-        started = []
-
-        def step(label: str):
-            if started:
-                progress.advance(task)
-            started.append(label)
-            progress.update(task, description=label)
-
-        try:
-            done = compare(scenarios, names, out=out, t_start=t_start, progress=step)
-        except InputError as exc:
-            _fail(str(exc))
-        progress.advance(task)
+    done = _with_progress(len(scenarios) * len(names) + 1,
+                          lambda step: compare(scenarios, names, out=out, t_start=t_start, progress=step))
     from rich import box
 
     m = done.metrics
