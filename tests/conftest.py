@@ -19,3 +19,16 @@ def nesc_case_frame(case: int):
 @pytest.fixture(scope="session")
 def nesc_frames():
     return nesc_case_frame
+
+
+#: test files whose runs take long (closed loops, campaigns on Dask, the benchmark harness):
+#: ``pytest -m "not slow"`` leaves them out for a quick loop; CI runs everything.
+SLOW_FILES = {"test_benchmarks.py", "test_campaign.py", "test_campaign_store.py", "test_nesc_f16.py",
+              "test_nesc_verification.py", "test_mechanisms.py", "test_paper_cases.py", "test_baselines.py",
+              "test_trim.py", "test_cli.py"}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if item.path.name in SLOW_FILES or item.get_closest_marker("verification") is not None:
+            item.add_marker(pytest.mark.slow)
