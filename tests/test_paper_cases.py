@@ -87,4 +87,5 @@ def test_paper_f_g_uncertainty_acts_as_a_loop_gain():
     about 1/1.2. Switching f/g off (d on) raises the error by about 20 %, nothing more."""
     full = _late_max(run("case2", "afhc").dataset)
     no_fg = _late_max(_case2_without(perturbation=("mode", "none")))
-    assert 1.1 < no_fg / full < 1.3, (no_fg, full)
+    ratio = no_fg / full
+    assert 1.3 > ratio > 1.1, (no_fg, full)
