@@ -88,4 +88,4 @@ def test_paper_f_g_uncertainty_acts_as_a_loop_gain():
     full = _late_max(run("case2", "afhc").dataset)
     no_fg = _late_max(_case2_without(perturbation=("mode", "none")))
     ratio = no_fg / full
-    assert 1.3 > ratio > 1.1, (no_fg, full)
+    assert ratio > 1.1 and ratio < 1.3, (no_fg, full)
