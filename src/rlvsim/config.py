@@ -478,3 +478,14 @@ def resolve_reference(ref: str, base_dir: Path | None, folders: tuple[str, ...],
         raise InputError.at(source, field, f"{show(ref)} is not a shipped {kind}; allowed: "
                             f"{', '.join(shipped)}, or a path to a TOML file (ending in .toml)")
     return found
+
+
+def check_file_reference(kind: str):
+    """A pydantic validator for a field naming a shipped ``kind`` or a TOML path: 1..4096
+    characters, no NUL (checked before any file system call)."""
+    def check(v):
+        if not 1 <= len(v) <= 4096 or "\x00" in v:
+            raise ValueError(f"{len(v)} characters or a NUL; allowed: a shipped {kind} name or a path to a "
+                             "TOML file (1..4096 characters)")
+        return v
+    return check

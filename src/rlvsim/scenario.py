@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 from pydantic import field_validator, model_validator
 
-from rlvsim.config import (InputError, Q, QList, QVec, Strict, check_name, load_toml, resolve_reference,
+from rlvsim.config import (check_file_reference, InputError, Q, QList, QVec, Strict, check_name, load_toml, resolve_reference,
                            resolve_shipped, shipped_names, validate, whole_multiple)
 from rlvsim.control.reference import ReferenceProfile, ReferenceSection, reference_from_sine_command
 from rlvsim.control.setup import (
@@ -45,13 +45,7 @@ class ScenarioInfo(Strict):
 
     _name = field_validator("name")(check_name)
 
-    @field_validator("vehicle")
-    @classmethod
-    def _vehicle(cls, v):
-        if not 1 <= len(v) <= 4096 or "\x00" in v:
-            raise ValueError(f"{len(v)} characters or a NUL; allowed: a shipped vehicle name or a path to a "
-                             "TOML file (1..4096 characters)")
-        return v
+    _vehicle = field_validator("vehicle")(check_file_reference("vehicle"))
 
 
 class EarthSection(Strict):

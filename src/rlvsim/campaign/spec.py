@@ -20,7 +20,7 @@ import numpy as np
 from pydantic import Field, field_validator, model_validator
 
 from rlvsim.campaign.targets import TARGETS, targets_text
-from rlvsim.config import (InputError, Q, Strict, check_name, load_toml, resolve_reference, resolve_shipped, shipped_names,
+from rlvsim.config import (check_file_reference, InputError, Q, Strict, check_name, load_toml, resolve_reference, resolve_shipped, shipped_names,
                            show, validate, whole_multiple)
 from rlvsim.units import UNITS
 from rlvsim.vehicle.model import SURFACES
@@ -140,13 +140,7 @@ class CampaignInfo(Strict):
 
     _name = field_validator("name")(check_name)
 
-    @field_validator("scenario")
-    @classmethod
-    def _scenario(cls, v):
-        if not 1 <= len(v) <= 4096 or "\x00" in v:
-            raise ValueError(f"{len(v)} characters or a NUL; allowed: a shipped scenario name or a path to a "
-                             "TOML file (1..4096 characters)")
-        return v
+    _scenario = field_validator("scenario")(check_file_reference("scenario"))
 
 
 class OutputSection(Strict):

@@ -194,12 +194,7 @@ def _claim(path: Path) -> tuple[int, dict]:
             tmp = path.parent / tmp_name
             if tmp_name == f".{path.name}.creating-{info.get('pid')}-{token}" and tmp.is_dir():
                 shutil.rmtree(tmp)  # our own half-created store (named with its random token), from a kill
-            try:
-                if os.fstat(fd).st_ino == os.stat(claim).st_ino:
-                    os.unlink(claim)
-            except FileNotFoundError:
-                pass
-            os.close(fd)
+            _release_claim(path, fd)
             continue
         fcntl.flock(fd, fcntl.LOCK_EX)
         token = secrets.token_hex(8)
