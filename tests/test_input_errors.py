@@ -273,3 +273,14 @@ def test_cli_controller_file_with_a_name_too_long_is_refused(tmp_path):
     res = CliRunner().invoke(app, ["run", "case2", "--controller", "c" * 300 + ".py:Ctrl", "--out", str(tmp_path)])
     assert res.exit_code == 2, res.output
     assert res.output.startswith("error: --controller: ccc") and "no such file" in res.output
+
+
+@pytest.mark.parametrize("bad", ["veh\x00.toml", "x" * 5000, ""])
+def test_a_file_reference_is_refused_before_any_file_system_call(bad):
+    from rlvsim.config import load_toml as _load
+    from rlvsim.scenario import resolve_scenario_path, scenario_from_dict
+
+    d = _load(resolve_scenario_path("case2"))
+    d["scenario"]["vehicle"] = bad
+    with pytest.raises(InputError, match=r"scenario.vehicle: .*characters or a NUL; allowed: a shipped vehicle name"):
+        scenario_from_dict(d, source="s.toml")
