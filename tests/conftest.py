@@ -21,6 +21,19 @@ def nesc_frames():
     return nesc_case_frame
 
 
+@functools.lru_cache(maxsize=None)
+def f16_trim_point(case: str, mode: str = "longitudinal"):
+    from rlvsim.sim.trim import trim
+
+    return trim(f"nesc_case_{case}", mode=mode)
+
+
+@pytest.fixture(scope="session")
+def f16_trim():
+    """The general trim (``rlvsim.trim``) of the F-16 at an NESC case's start, shared."""
+    return f16_trim_point
+
+
 #: test files whose runs take long (closed loops, campaigns on Dask, the benchmark harness):
 #: ``pytest -m "not slow"`` leaves them out for a quick loop; CI runs everything.
 SLOW_FILES = {"test_benchmarks.py", "test_campaign.py", "test_campaign_store.py", "test_nesc_f16.py",

@@ -130,7 +130,7 @@ def test_step_command_switches_at_its_time():
     assert float(StepCommand(jnp.asarray(1.0)).at(1e9)) == 1.0
 
 
-def test_the_trim_residual_vanishes_at_the_trim_of_case_11():
+def test_the_trim_residual_vanishes_at_the_trim_of_case_11(f16_trim):
     """The trim (Gauss-Newton on level, unaccelerated flight) of the case-11 start, as
     the F-16 cases fly it, has zero longitudinal residual, and lands on NASA's tools
     04/05 pitch 2.6389 deg; stick and throttle near the README's constant-g trim."""
@@ -162,3 +162,11 @@ def test_the_trim_residual_vanishes_at_the_trim_of_case_11():
         roll=0.0, yaw=heading, velocity_ned=(400 * FT_M, 400 * FT_M, 0.0), body_rates=(0.0, 0.0, 0.0),
         deflection=(0.0, 0.0, 0.0)), jnp.array([theta + 1e-3, throttle, stick]))
     assert abs(float(rr[4])) > 1e-4  # a milliradian off trim pitches the aircraft
+    # the general trim (rlvsim.trim, mode longitudinal: flight-state derivatives, bounded
+    # least squares) lands on the same point as this one (Gauss-Newton on the
+    # translational and angular accelerations through the controller file): the
+    # elevator is -25 times the stick with SAS off (F16_control.dml)
+    general = f16_trim("11")
+    assert general.pitch == pytest.approx(theta, abs=1e-9)
+    assert general.throttle == pytest.approx(throttle, abs=1e-9)
+    assert general.controls["elevator"] == pytest.approx(math.radians(-25.0 * stick), abs=1e-9)

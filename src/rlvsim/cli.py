@@ -222,11 +222,14 @@ def compare_command(
 @app.command("trim")
 def trim_command(
     scenario: str = typer.Argument(..., help="Scenario: a TOML path or a shipped name (see `rlvsim list`)."),
-    mode: str = typer.Option("moments", "--mode", help="moments (p, q, r-dot), forces (+ alpha, beta-dot) "
-                             "or full (+ V-dot); docs/trim.md."),
+    mode: str = typer.Option("moments", "--mode", help="moments (p, q, r-dot), forces (+ alpha, beta-dot), "
+                             "full (+ V-dot) or longitudinal (V, alpha, q-dot; wings level, as NASA's NESC "
+                             "F-16 trim); docs/trim.md."),
     turn_rate: float = typer.Option(0.0, "--turn-rate", help="Steady turn rate, deg/s (positive right)."),
-    gamma: Optional[str] = typer.Option(None, "--gamma", help="Flight-path angle in deg, or 'free' (mode full); "
-                                        "default 0, free in mode full on a vehicle without throttle."),
+    gamma: Optional[str] = typer.Option(None, "--gamma", help="Flight-path angle in deg, or 'free' (modes full, "
+                                        "longitudinal); default 0, free there on a vehicle without throttle."),
+    throttle: Optional[float] = typer.Option(None, "--throttle", help="Throttle 0..1 (a vehicle with propulsion): "
+                                             "held there; default 0, free in modes full and longitudinal."),
     alpha: Optional[float] = typer.Option(None, "--alpha", help="Angle of attack, deg (fixed in mode moments, "
                                           "the initial guess otherwise); default the scenario's."),
     altitude: Optional[float] = typer.Option(None, "--altitude", help="Altitude, m; default the scenario's."),
@@ -242,17 +245,16 @@ def trim_command(
     from rlvsim.sim.trim_tables import modes_table, residual_table, trim_table
 
     if gamma is None or gamma == "free":
-        gamma_rad = None
+        gamma_rad = gamma
     else:
         try:
             gamma_rad = math.radians(float(gamma))
         except ValueError:
             _fail(f"--gamma: {gamma!r} is not a number of degrees; allowed: a number, or 'free'")
-    if gamma == "free" and mode != "full":
-        _fail(f"--gamma free: only in mode full (V_dot = 0 without a throttle); mode is {mode!r}")
     try:
         point = trim(scenario, mode=mode, turn_rate=math.radians(turn_rate), gamma=gamma_rad,
-                     alpha=None if alpha is None else math.radians(alpha), altitude=altitude, mach=mach)
+                     alpha=None if alpha is None else math.radians(alpha), altitude=altitude, mach=mach,
+                     throttle=throttle)
         linear = None
         if modes:
             from rlvsim.sim.linearize import linearize

@@ -137,11 +137,13 @@ class OpenLoopSection(Strict):
     aileron: QList("angle") = None
     elevator: QList("angle") = None
     rudder: QList("angle") = None
+    #: a vehicle with propulsion: its throttle (0..1) at each time; default 0
+    throttle: QList("dimensionless", ge=0, le=1) = None
 
     @model_validator(mode="after")
     def _lengths(self):
         n = len(self.times)
-        for s in ("aileron", "elevator", "rudder"):
+        for s in ("aileron", "elevator", "rudder", "throttle"):
             v = getattr(self, s)
             if v is not None and len(v) != n:
                 raise ValueError(f"open_loop.{s}: one value per time is required ({n}), got {len(v)}")
@@ -153,6 +155,10 @@ class OpenLoopSection(Strict):
         n = len(self.times)
         cols = [getattr(self, s) or (0.0,) * n for s in ("aileron", "elevator", "rudder")]
         return jnp.asarray(self.times), jnp.asarray(list(zip(*cols)), dtype=float)
+
+    def throttle_table(self):
+        """The throttle at each time (0 where the section gives none)."""
+        return jnp.asarray(self.throttle or (0.0,) * len(self.times), dtype=float)
 
 
 def _aero_factors_section():

@@ -1,4 +1,4 @@
-"""Open loop: deflections scheduled in time, no feedback."""
+"""Open loop: deflections (and a throttle) scheduled in time, no feedback."""
 
 from __future__ import annotations
 
@@ -13,10 +13,12 @@ from rlvsim.environment.tables import interp
 
 @pytree_dataclass
 class ScheduleParams:
-    """Breakpoints ``times`` (n,) s and ``deflections`` (n, 3) rad: aileron, elevator, rudder."""
+    """Breakpoints ``times`` (n,) s, ``deflections`` (n, 3) rad: aileron, elevator, rudder,
+    and ``throttle`` (n,) 0..1 (ignored by a vehicle without propulsion)."""
 
     times: jnp.ndarray
     deflections: jnp.ndarray
+    throttle: jnp.ndarray
 
 
 @dataclasses.dataclass(frozen=True)
@@ -35,11 +37,13 @@ class DeflectionSchedule:
     def step(self, params: ScheduleParams, state, t, meas, ref=None):
         if self.interpolation == "linear":
             cmd = interp(t, params.times, params.deflections.T)
+            throttle = interp(t, params.times, params.throttle)
         else:
             idx = jnp.sum(t >= params.times[1:])  # the last breakpoint at or before t (first row before it)
-            cmd = params.deflections[idx]
-        return state, plant_input(deflection_command=cmd), {}
+            cmd, throttle = params.deflections[idx], params.throttle[idx]
+        return state, plant_input(deflection_command=cmd, throttle=throttle), {}
 
 
-def constant_schedule(deflections=(0.0, 0.0, 0.0)) -> ScheduleParams:
-    return ScheduleParams(times=jnp.zeros(1), deflections=jnp.asarray([deflections], dtype=float))
+def constant_schedule(deflections=(0.0, 0.0, 0.0), throttle=0.0) -> ScheduleParams:
+    return ScheduleParams(times=jnp.zeros(1), deflections=jnp.asarray([deflections], dtype=float),
+                          throttle=jnp.asarray([throttle], dtype=float))

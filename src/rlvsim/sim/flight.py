@@ -40,6 +40,19 @@ LONGITUDINAL = ("V", "alpha", "q", "theta", "h")
 LATERAL = ("beta", "p", "r", "phi", "psi")
 #: the control inputs (the surfaces' positions; the actuators are bypassed)
 SURFACES = ("aileron", "elevator", "rudder")
+#: the throttle input (0..1) of a vehicle with propulsion (``PlantInput.throttle``)
+THROTTLE = "throttle"
+
+
+def has_throttle(vehicle) -> bool:
+    """Whether the vehicle has propulsion driven by ``PlantInput.throttle`` (the F-16's
+    DAVE-ML thrust table); the paper's RLV has none."""
+    return getattr(vehicle, "propulsion", None) is not None
+
+
+def control_names(vehicle) -> tuple[str, ...]:
+    """The plant's named inputs: the surfaces, and the throttle where the vehicle has one."""
+    return SURFACES + ((THROTTLE,) if has_throttle(vehicle) else ())
 
 
 def derivative_name(name: str) -> str:
@@ -68,14 +81,15 @@ def flight_from_plant_state(t, x: PlantState, p: PlantParams):
     return _flight_of_outputs(evaluate(t, x, plant_input(), p)[1])
 
 
-def flight_rates(s, deflection, p: PlantParams, latitude, longitude, t=0.0):
+def flight_rates(s, deflection, p: PlantParams, latitude, longitude, t=0.0, throttle=0.0):
     """``(ds/dt, normal load factor n_z, FlightOutputs)`` at flight state ``s`` with the
     surfaces at ``deflection`` (rad), commanded there too (so ideal and lagged actuators
-    both rest). ``n_z = -F_z / (m g0)``: the aerodynamic force along body -z in g
+    both rest), and the throttle at ``throttle`` (0..1; ignored by a vehicle without
+    propulsion). ``n_z = -F_z / (m g0)``: the aerodynamic force along body -z in g
     (1 in level flight)."""
     t = jnp.asarray(t, dtype=float)
     x = plant_state_from_flight(p, s, latitude, longitude, deflection)
-    xdot, out = evaluate(t, x, plant_input(deflection_command=deflection), p)
+    xdot, out = evaluate(t, x, plant_input(deflection_command=deflection, throttle=throttle), p)
     _, sdot = jax.jvp(lambda tt, xx: flight_from_plant_state(tt, xx, p), (t, x), (jnp.ones_like(t), xdot))
     n_z = -out.aero_force_B[2] / (p.vehicle.mass.mass * G0)
     return sdot, n_z, out

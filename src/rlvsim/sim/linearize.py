@@ -6,6 +6,7 @@
 
     states   V, alpha, beta, p, q, r, phi, theta, psi, h     (SI, radians)
     inputs   aileron, elevator, rudder                      (surface positions, rad)
+             and throttle (0..1) where the vehicle has propulsion
     outputs  the states and n_z (normal load factor, -F_z/(m g0), 1 in level flight)
 
 ``d(ds)/dt = A ds + B du``, ``dy = C ds + D du`` about the trim point. The actuators are
@@ -38,7 +39,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from rlvsim.sim.flight import FLIGHT_STATE, FLIGHT_UNITS, LONGITUDINAL, SURFACES, flight_rates
+from rlvsim.sim.flight import FLIGHT_STATE, FLIGHT_UNITS, LONGITUDINAL, control_names, flight_rates
 
 OUTPUTS = FLIGHT_STATE + ("n_z",)
 OUTPUT_UNITS = {**FLIGHT_UNITS, "n_z": "1"}
@@ -185,9 +186,10 @@ class LinearModel:
 
 @jax.jit
 def _matrices(s, u, latitude, longitude, p):
-    """A, B, C, D and ds/dt at (s, u): one forward-mode Jacobian of [ds/dt, n_z]."""
+    """A, B, C, D and ds/dt at (s, u): one forward-mode Jacobian of [ds/dt, n_z]. ``u``:
+    the three surfaces, and a fourth element, the throttle, where the vehicle has one."""
     def h(ss, uu):
-        sdot, n_z, _ = flight_rates(ss, uu, p, latitude, longitude)
+        sdot, n_z, _ = flight_rates(ss, uu[:3], p, latitude, longitude, throttle=uu[3] if uu.shape[0] > 3 else 0.0)
         return jnp.concatenate([sdot, jnp.atleast_1d(n_z)])
 
     Js, Ju = jax.jacfwd(h, argnums=(0, 1))(s, u)
@@ -199,8 +201,9 @@ def _matrices(s, u, latitude, longitude, p):
 
 @jax.jit
 def flight_rates_at(s, u, latitude, longitude, p):
-    """``ds/dt`` of the flight state (compiled; for finite differences and checks)."""
-    return flight_rates(s, u, p, latitude, longitude)[0]
+    """``ds/dt`` of the flight state (compiled; for finite differences and checks); ``u`` as
+    in ``_matrices``."""
+    return flight_rates(s, u[:3], p, latitude, longitude, throttle=u[3] if u.shape[0] > 3 else 0.0)[0]
 
 
 def linearize(scenario, at=None, **trim_options) -> LinearModel:
@@ -221,9 +224,10 @@ def linearize(scenario, at=None, **trim_options) -> LinearModel:
     p = scenario.plant_params(perturbed=at.perturbed)
     fs = at.flight_state
     s0 = jnp.asarray([fs[n] for n in FLIGHT_STATE])
-    u0 = jnp.asarray([at.controls[n] for n in SURFACES])
+    inputs = control_names(p.vehicle)
+    u0 = jnp.asarray([at.controls[n] for n in inputs])
     A, B, C, D, sdot = (np.asarray(a) for a in _matrices(s0, u0, at.latitude, at.longitude, p))
-    sys = control.ss(A, B, C, D, states=list(FLIGHT_STATE), inputs=list(SURFACES), outputs=list(OUTPUTS),
+    sys = control.ss(A, B, C, D, states=list(FLIGHT_STATE), inputs=list(inputs), outputs=list(OUTPUTS),
                      name=f"{scenario.name}_linear")
     return LinearModel(sys=sys, modes=identify_modes(A), trim=at,
                        drift={n: float(sdot[k]) for k, n in enumerate(FLIGHT_STATE)})

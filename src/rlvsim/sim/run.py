@@ -79,7 +79,8 @@ def schedule_of(scenario: Scenario) -> tuple[DeflectionSchedule, ScheduleParams]
     if ol is None:
         return DeflectionSchedule(), constant_schedule()
     times, table = ol.table()
-    return DeflectionSchedule(interpolation=ol.interpolation), ScheduleParams(times=times, deflections=table)
+    return DeflectionSchedule(interpolation=ol.interpolation), ScheduleParams(times=times, deflections=table,
+                                                                              throttle=ol.throttle_table())
 
 
 def simulate_open_loop(scenario: Scenario | str) -> SimulationResult:

@@ -20,7 +20,16 @@ subset of ``alpha, bank, gamma`` and the controls. Modes (docs/trim.md):
              the along-track acceleration ``V_dot`` is free and reported (a glider
              without thrust cannot hold its speed in level flight).
 ``full``     also zero ``V_dot``; the extra unknown is the throttle of a vehicle that has
-             one, or else the flight-path angle (a steady glide, ``gamma`` free).
+             one (0..1; the F-16's power-lever angle is 100 throttle %), or else, or when
+             the throttle is fixed, the flight-path angle (a steady glide, ``gamma`` free).
+
+``longitudinal``  zero ``V_dot, alpha_dot, q_dot`` only; unknowns alpha, elevator and, as in
+             ``full``, the throttle or gamma. Bank, beta, aileron and rudder are held (default
+             0) and the lateral derivatives are reported, free: the trim of NASA's NESC check
+             cases 11-16 (wings level, beta = 0, the lateral balance left to the vehicle's
+             symmetry; JSBSim's longitudinal trim is the same). Straight flight only.
+
+A vehicle with a throttle holds it at ``throttle`` (default 0) where it is not an unknown.
 
 Solved with ``scipy.optimize.least_squares`` (trust-region reflective, bounds from the
 actuators' position limits) on a jitted residual with its forward-mode JAX Jacobian.
@@ -42,16 +51,17 @@ from rlvsim.dynamics.rigid_body import PlantInput, PlantParams, PlantState, eval
 from rlvsim.dynamics.rotations import dcm_from_euler, euler_from_dcm
 from rlvsim.environment import atmosphere as atm
 from rlvsim.environment.earth import omega_EI_I
-from rlvsim.sim.flight import FLIGHT_STATE, SURFACES, derivative_name, derivative_unit, flight_rates, \
-    plant_state_from_flight
+from rlvsim.sim.flight import FLIGHT_STATE, SURFACES, THROTTLE, control_names, derivative_name, derivative_unit, \
+    flight_rates, has_throttle, plant_state_from_flight
 
-TRIM_MODES = ("moments", "forces", "full")
+TRIM_MODES = ("moments", "forces", "full", "longitudinal")
 #: the candidate unknowns of a trim, in the order of the solver's full parameter vector
-VARIABLES = ("alpha", "beta", "bank", "gamma") + SURFACES
+VARIABLES = ("alpha", "beta", "bank", "gamma") + SURFACES + (THROTTLE,)
 _ZEROED = {
     "moments": ("p", "q", "r"),
     "forces": ("alpha", "beta", "p", "q", "r"),
     "full": ("V", "alpha", "beta", "p", "q", "r"),
+    "longitudinal": ("V", "alpha", "q"),
 }
 #: bounds of the attitude unknowns (rad); the controls' bounds are the actuators' limits
 _ANGLE_BOUND = math.radians(85.0)
@@ -129,6 +139,11 @@ class TrimPoint:
             "deflections": {"value": [deg(self.controls[s]) for s in SURFACES], "unit": "deg"},
         }
 
+    @property
+    def throttle(self) -> float | None:
+        """The throttle at trim (0..1), or None for a vehicle without one."""
+        return self.controls.get(THROTTLE)
+
     def to_dict(self) -> dict:
         """Plain values for JSON: angles in degrees, rates in deg/s, the residual in SI."""
         deg = math.degrees
@@ -141,6 +156,7 @@ class TrimPoint:
             "turn_rate_deg_s": deg(self.turn_rate),
             "body_rates_deg_s": [deg(w) for w in self.body_rates],
             "controls_deg": {k: deg(v) for k, v in self.controls.items() if k in SURFACES},
+            "throttle": self.throttle,
             "unknowns": list(self.unknowns),
             "residual_SI": dict(self.residual),
             "derivatives_SI": dict(self.derivatives),
@@ -179,7 +195,7 @@ def condition_flight_state(v, c, p: PlantParams):
 
 def _point(v, c, p):
     s, deflection = condition_flight_state(v, c, p)
-    sdot, _, out = flight_rates(s, deflection, p, c[4], c[5])
+    sdot, _, out = flight_rates(s, deflection, p, c[4], c[5], throttle=v[7])
     return s, deflection, sdot, out
 
 
@@ -227,12 +243,6 @@ class _Memo:
 
 # ----------------------------------------------------------------------------- trim
 
-def _has_throttle(vehicle) -> bool:
-    """Whether the vehicle has a throttle (a future vehicle with thrust adds one, and with
-    it the unknown ``throttle`` in 0..1 and its ``PlantInput`` field); the paper's RLV has none."""
-    return getattr(vehicle, "throttle", None) is not None
-
-
 def _scenario_defaults(scenario, p: PlantParams):
     x0 = scenario.initial_state()
     out = evaluate(0.0, x0, plant_input(), p)[1]
@@ -245,18 +255,23 @@ def _scenario_defaults(scenario, p: PlantParams):
 def trim(scenario, *, mode: str = "moments", altitude: float | None = None, airspeed: float | None = None,
          mach: float | None = None, gamma: float | None = None, turn_rate: float = 0.0,
          alpha: float | None = None, beta: float | None = None, bank: float | None = None,
-         heading: float | None = None, perturbed: bool = False, tol: float = 1e-8,
+         heading: float | None = None, throttle: float | None = None, perturbed: bool = False, tol: float = 1e-8,
          max_iterations: int = 200) -> TrimPoint:
     """Trim ``scenario`` (a loaded ``Scenario``, a shipped name or a TOML path) at a
     steady wings-level flight or steady turn (SI, radians).
 
     The condition defaults to the scenario's initial one: ``altitude``, ``airspeed`` (or
     ``mach``), ``heading`` of the velocity, ``alpha`` and ``beta``. ``gamma`` (flight-path
-    angle, default None: level, 0, except in mode ``full`` on a vehicle without throttle,
-    where it is the unknown of a steady glide), ``turn_rate`` (rad/s, positive to the right).
-    ``alpha`` and ``bank`` are fixed in mode ``moments`` (bank default 0, or in a turn the
-    coordinated bank ``atan(V turn_rate cos(gamma) / g)``) and the initial guesses in modes
-    ``forces`` and ``full``. ``perturbed``: trim the scenario's perturbed plant (its
+    angle, default None: level, 0, except in modes ``full`` and ``longitudinal`` on a vehicle
+    without throttle, where it is the unknown of a steady glide), ``turn_rate`` (rad/s,
+    positive to the right). ``alpha`` and ``bank`` are fixed in mode ``moments`` (bank
+    default 0, or in a turn the coordinated bank ``atan(V turn_rate cos(gamma) / g)``), the
+    initial guesses in modes ``forces`` and ``full``; in mode ``longitudinal`` alpha is the
+    guess and bank and ``beta`` are held. ``throttle`` (0..1, a vehicle with propulsion
+    only): held there (default 0) in modes ``moments`` and ``forces``; in modes ``full`` and
+    ``longitudinal`` the unknown that zeroes ``V_dot`` when left None, else held, with
+    ``gamma`` the unknown (a steady climb or descent at that throttle; ``gamma="free"``: the
+    same at the throttle held at ``throttle`` or 0). ``perturbed``: trim the scenario's perturbed plant (its
     ``[plant]``, ``[perturbation]`` and ``[disturbance]`` at t = 0) instead of the nominal
     vehicle. ``tol``: the largest absolute residual accepted, per component, in SI.
 
@@ -278,6 +293,12 @@ def trim(scenario, *, mode: str = "moments", altitude: float | None = None, airs
     if altitude is not None and not atm.ALTITUDE_MIN_M <= altitude <= atm.ALTITUDE_MAX_M:
         raise InputError(f"trim: altitude {altitude!r} m is outside the atmosphere model; allowed: "
                          f"{atm.ALTITUDE_MIN_M:g} to {atm.ALTITUDE_MAX_M:g} m")
+    gamma_free = isinstance(gamma, str)
+    if gamma_free and (gamma != "free" or mode not in ("full", "longitudinal")):
+        raise InputError(f"trim: gamma {gamma!r} is not allowed in mode {mode!r}; allowed: an angle in rad, None, or "
+                         "'free' in modes full and longitudinal (the unknown that zeroes V_dot)")
+    if gamma_free:
+        gamma = None
     for name, value in (("gamma", gamma), ("bank", bank), ("alpha", alpha)):
         if value is not None and not abs(value) < _ANGLE_BOUND:
             raise InputError(f"trim: {name} {math.degrees(value):g} deg is out of range; allowed: |{name}| < "
@@ -298,13 +319,28 @@ def trim(scenario, *, mode: str = "moments", altitude: float | None = None, airs
         raise InputError(f"trim of {scenario.name}: the scenario's initial airspeed is 0; give airspeed or mach")
     chi = d["heading"] if heading is None else float(heading)
 
+    thrust = has_throttle(vehicle)
+    if throttle is not None:
+        if not thrust:
+            raise InputError(f"trim of {scenario.name}: throttle {throttle!r} given, but the vehicle has no propulsion "
+                             "(its file has no propulsion model); allowed: no throttle")
+        if not 0.0 <= float(throttle) <= 1.0:
+            raise InputError(f"trim: throttle {throttle!r} is out of range; allowed: 0 to 1")
+    if mode == "longitudinal" and turn_rate:
+        raise InputError(f"trim of {scenario.name}: mode 'longitudinal' is for straight flight, but the turn rate "
+                         f"is {math.degrees(turn_rate):g} deg/s; allowed: turn rate 0, or modes forces and full "
+                         "for a steady turn")
+    balance_speed = mode in ("full", "longitudinal")
+    free_throttle = balance_speed and thrust and throttle is None and not gamma_free
     free_gamma = False
-    if mode == "full" and not _has_throttle(vehicle):
+    if balance_speed and not free_throttle:
         if gamma is not None:
-            raise TrimError(f"trim of {scenario.name}, mode 'full': the vehicle has no throttle, so V_dot = 0 needs "
+            why = "the vehicle has no throttle" if not thrust else f"the throttle is fixed at {float(throttle):g}"
+            raise TrimError(f"trim of {scenario.name}, mode {mode!r}: {why}, so V_dot = 0 needs "
                             f"the flight-path angle free (a steady glide), but gamma is fixed at "
-                            f"{math.degrees(gamma):g} deg; allowed: gamma free (None, `--gamma free`), or mode "
-                            "'forces' (V_dot left free and reported)")
+                            f"{math.degrees(gamma):g} deg; allowed: gamma free (None, `--gamma free`), "
+                            + ("the throttle free (None), " if thrust else "")
+                            + "or mode 'forces' (V_dot left free and reported)")
         free_gamma = True
     gam = 0.0 if gamma is None else float(gamma)
     g_local = d["gravity"]
@@ -312,15 +348,23 @@ def trim(scenario, *, mode: str = "moments", altitude: float | None = None, airs
         bank = math.atan(V * turn_rate * math.cos(gam) / g_local) if turn_rate else 0.0
     a0 = d["alpha"] if alpha is None else float(alpha)
     b0 = d["beta"] if beta is None else float(beta)
-    v0 = np.array([a0, b0, float(bank), gam, 0.0, 0.0, 0.0])
+    thr0 = 0.0 if throttle is None else float(throttle)
+    if free_throttle:  # a guess mid-range
+        thr0 = 0.5
+    v0 = np.array([a0, b0, float(bank), gam, 0.0, 0.0, 0.0, thr0])
 
-    free_names = list(SURFACES) if mode == "moments" else ["alpha", "bank"] + (["gamma"] if free_gamma else []) \
-        + list(SURFACES)
+    if mode == "moments":
+        free_names = list(SURFACES)
+    elif mode == "longitudinal":
+        free_names = ["alpha", "elevator"]
+    else:
+        free_names = ["alpha", "bank"] + list(SURFACES)
+    free_names += (["gamma"] if free_gamma else []) + ([THROTTLE] if free_throttle else [])
     free = tuple(VARIABLES.index(n) for n in free_names)
     zeroed_names = _ZEROED[mode]
     zeroed = tuple(FLIGHT_STATE.index(n) for n in zeroed_names)
-    lower = np.array([-_ANGLE_BOUND] * 4 + list(-limits))
-    upper = -lower
+    lower = np.array([-_ANGLE_BOUND] * 4 + list(-limits) + [0.0])
+    upper = np.array([_ANGLE_BOUND] * 4 + list(limits) + [1.0])
     lb, ub = lower[list(free)], upper[list(free)]
     c = np.array([h, V, chi, float(turn_rate), d["latitude"], d["longitude"]])
     if free_gamma:  # start the glide where the drag at the guess is balanced: sin(gamma) = V_dot(gamma = 0) / g
@@ -339,7 +383,7 @@ def trim(scenario, *, mode: str = "moments", altitude: float | None = None, airs
     s, sdot = np.asarray(s), np.asarray(sdot)
     derivatives = {derivative_name(n): float(sdot[k]) for k, n in enumerate(FLIGHT_STATE)}
     residual = {derivative_name(n): derivatives[derivative_name(n)] for n in zeroed_names}
-    controls = {name: float(v[VARIABLES.index(name)]) for name in SURFACES}
+    controls = {name: float(v[VARIABLES.index(name)]) for name in control_names(vehicle)}
     point = TrimPoint(
         scenario=scenario.name, mode=mode, altitude=h, airspeed=V, mach=float(out.mach),
         dynamic_pressure=float(out.dynamic_pressure), alpha=float(v[0]), beta=float(v[1]), bank=float(v[2]),
@@ -347,7 +391,8 @@ def trim(scenario, *, mode: str = "moments", altitude: float | None = None, airs
         turn_rate=float(turn_rate), latitude=float(d["latitude"]), longitude=float(d["longitude"]),
         body_rates=(float(s[3]), float(s[4]), float(s[5])), controls=controls, unknowns=tuple(free_names),
         residual=residual, derivatives=derivatives, state=x,
-        input=plant_input(deflection_command=jnp.asarray([controls[n] for n in SURFACES])),
+        input=plant_input(deflection_command=jnp.asarray([controls[n] for n in SURFACES]),
+                          throttle=controls.get(THROTTLE, 0.0)),
         success=False, iterations=int(sol.njev if sol.njev is not None else sol.nfev),
         function_evaluations=int(sol.nfev), tolerance=tol, perturbed=perturbed)
 
@@ -360,25 +405,34 @@ def trim(scenario, *, mode: str = "moments", altitude: float | None = None, airs
     for k, name in enumerate(free_names):
         for bound, side in ((lb[k], "lower"), (ub[k], "upper")):
             if abs(sol.x[k] - bound) <= 1e-7 * span[k]:
-                problems.append(f"{name} at its {side} limit {math.degrees(bound):g} deg (allowed "
-                                f"{math.degrees(lb[k]):g} to {math.degrees(ub[k]):g} deg)")
+                problems.append(f"{name} at its {side} limit {_shown(name, bound)} (allowed "
+                                f"{_shown(name, lb[k])} to {_shown(name, ub[k])})")
     if problems:
         cond = (f"h = {h:g} m, V = {V:g} m/s (Mach {float(out.mach):.4g}), gamma = "
                 f"{'free' if free_gamma else f'{math.degrees(gam):g} deg'}, turn rate = "
                 f"{math.degrees(turn_rate):g} deg/s")
         fixed = "" if mode != "moments" else f", alpha = {math.degrees(a0):g} deg"
+        if thrust and not free_throttle:
+            fixed += f", throttle = {thr0:g}"
         raise TrimError(f"no trim of {scenario.name} (mode {mode!r}, unknowns {', '.join(free_names)}; {cond}{fixed}) "
                         f"within the limits: " + "; ".join(problems) + f". Closest point: " + ", ".join(
-                            f"{n} = {math.degrees(v[VARIABLES.index(n)]):.4g} deg" for n in free_names))
+                            f"{n} = {_shown(n, v[VARIABLES.index(n)], '.4g')}" for n in free_names))
     return dataclasses.replace(point, success=True, message=str(sol.message))
+
+
+def _shown(name: str, value: float, fmt: str = "g") -> str:
+    """A trim variable for a message: angles in deg, the throttle as a fraction."""
+    if name == THROTTLE:
+        return f"{value:{fmt}}"
+    return f"{math.degrees(value):{fmt}} deg"
 
 
 def scenario_at_trim(scenario, point: TrimPoint, *, duration: float, open_loop: dict | None = None,
                      step: float | None = None, output_interval: float | None = None):
     """A copy of ``scenario`` that starts at ``point`` (its ``[initial]`` section) and flies
     for ``duration`` s with the open-loop schedule ``open_loop`` (a mapping with ``times``
-    in s and, per surface, deflections in rad, a surface left out held at its trim value;
-    default: the trim deflections held). The scenario's controller sections stay, so a
+    in s and, per surface, deflections in rad, and ``throttle`` (0..1), a control left
+    out held at its trim value; default: the trim controls held). The scenario's controller sections stay, so a
     closed-loop run (``simulate(..., "cafhc")``) can start at the trim too. When the trim
     was of the nominal plant the scenario's ``[plant]``, ``[perturbation]`` and
     ``[disturbance]`` are dropped, so the run flies the plant that was trimmed."""
@@ -395,11 +449,13 @@ def scenario_at_trim(scenario, point: TrimPoint, *, duration: float, open_loop: 
         output_interval=sim.output_interval if output_interval is None else float(output_interval))
     update = {"initial": initial, "simulation": simulation}
     if open_loop is None:
-        open_loop = {"times": (0.0,), **{s: (point.controls[s],) for s in SURFACES}}
+        open_loop = {"times": (0.0,)}
+    n = len(open_loop["times"])
+    held = {name: tuple(open_loop[name]) if name in open_loop else (value,) * n
+            for name, value in point.controls.items()}
     update["open_loop"] = OpenLoopSection.model_construct(
         interpolation=open_loop.get("interpolation", "hold"), times=tuple(open_loop["times"]),
-        **{s: tuple(open_loop[s]) if s in open_loop else (point.controls[s],) * len(open_loop["times"])
-           for s in SURFACES})
+        throttle=held.get(THROTTLE), **{s: held[s] for s in SURFACES})
     if not point.perturbed:
         update.update(plant=None, perturbation=None, disturbance=None)
     return Scenario(scenario.spec.model_copy(update=update), base_dir=scenario.base_dir,

@@ -25,6 +25,8 @@ def trim_table(point) -> Table:
         rows.append((name, f"{deg(w):.6g}", "deg/s"))
     for name in SURFACES:
         rows.append((name, f"{deg(point.controls[name]):.6g}", "deg"))
+    if point.throttle is not None:
+        rows.append(("throttle", f"{point.throttle:.6g}", "0..1"))
     for row in rows:
         t.add_row(*row)
     return t
