@@ -31,7 +31,7 @@ SI_NAMES = {
     "mass": "kg", "length": "m", "area": "m2", "inertia": "kg*m2", "time": "s", "frequency": "Hz",
     "angle": "rad", "angular_rate": "rad/s", "angular_acceleration": "rad/s2", "velocity": "m/s",
     "acceleration": "m/s2", "dimensionless": "1", "per_angle": "1/rad", "mach": "Mach",
-    "per_second": "1/s", "per_second2": "1/s2",
+    "per_second": "1/s", "per_second2": "1/s2", "force": "N", "moment": "N*m",
 }
 
 #: limits of what an input file may hold (each refused with an InputError naming the field)

@@ -35,7 +35,7 @@ from rlvsim.dynamics.rigid_body import PlantParams, PlantState
 from rlvsim.environment import atmosphere as atm
 from rlvsim.environment.earth import EarthModel, flat_earth, round_earth, wgs84
 from rlvsim.environment.wind import WindProfile, calm, wind_profile
-from rlvsim.vehicle.model import SURFACES, Vehicle, load_vehicle
+from rlvsim.vehicle.model import SURFACES, LinearAero, Vehicle, load_vehicle
 
 
 class ScenarioInfo(Strict):
@@ -289,6 +289,14 @@ class Scenario:
         when ``perturbed`` (docs/paper-notes.md)."""
         vehicle = self.vehicle
         pert = self.spec.perturbation if perturbed else None
+        linear = isinstance(vehicle.aero, LinearAero)
+        if perturbed and not linear and self.spec.plant is not None and self.spec.plant.aero_factors is not None:
+            raise InputError.at(self.source, "plant.aero_factors", f"factors on linear derivatives, but vehicle "
+                                f"{self.vehicle_name!r} has table aerodynamics; allowed: a vehicle with [aerodynamics] "
+                                "derivatives (or scale the tables in the vehicle's file)")
+        if not linear and pert is not None and pert.mode == "aero_scale":
+            raise InputError.at(self.source, "perturbation.mode", f"'aero_scale' scales linear derivatives, but "
+                                f"vehicle {self.vehicle_name!r} has table aerodynamics; allowed: the other modes")
         if perturbed and self.spec.plant is not None:
             vehicle = mismatched_vehicle(vehicle, self.spec.plant)
         if pert is not None and pert.mode == "aero_scale":

@@ -41,6 +41,8 @@ UNITS: dict[str, dict[str, float]] = {
     "mach": {"Mach": 1.0, "1": 1.0},
     "per_second": {"1/s": 1.0},
     "per_second2": {"1/s2": 1.0, "1/s^2": 1.0},
+    "force": {"N": 1.0, "kN": 1000.0, "lbf": LBF},
+    "moment": {"N*m": 1.0, "kN*m": 1000.0, "ft*lbf": LBF * FT, "lbf*ft": LBF * FT},
 }
 
 

@@ -161,6 +161,22 @@ def body_moments_control_free(aero: LinearAero, qbar, alpha, beta, omega_B, airs
     return qS * jnp.stack([a.span * Cl, a.chord * Cm, a.span * Cn])
 
 
+def table_moment_model(aero, meas: FlightOutputs):
+    """A table aerodynamic model's moment about the CM at zero deflection (N m) and its
+    Jacobian in the deflections [da, de, dr] (N m per rad), at the measured air data, by
+    ``jax.jacfwd`` through the model's ``loads`` (the body rates as the linear model's:
+    ``omega_BI_B``)."""
+    V, al, be = meas.true_airspeed, meas.alpha, meas.beta
+    v_air_B = V * jnp.stack([jnp.cos(al) * jnp.cos(be), jnp.sin(be), jnp.sin(al) * jnp.cos(be)])
+
+    def moment(d):
+        return aero.loads(v_air_B, meas.omega_BI_B, meas.dynamic_pressure, d, mach=meas.mach,
+                          altitude=meas.altitude)[1]
+
+    zero = jnp.zeros(3)
+    return moment(zero), jax.jacfwd(moment)(zero)
+
+
 def body_acceleration_model(vehicle: Vehicle, meas: FlightOutputs):
     """Eq. (8)-(11): ``(f_body (3,) rad/s^2, Gu (3,3) rad/s^2 per rad)`` with
     ``[p', q', r'] = f_body + Gu @ [da, de, dr]``."""
@@ -168,12 +184,21 @@ def body_acceleration_model(vehicle: Vehicle, meas: FlightOutputs):
     a = vehicle.aero
     w = meas.omega_BI_B
     p, q, r = w[0], w[1], w[2]
+    C = jnp.array([[c["c3"], 0.0, c["c4"]], [0.0, c["c7"], 0.0], [c["c4"], 0.0, c["c9"]]])
+    if not isinstance(a, LinearAero):
+        # a table model (DAVE-ML or TOML tables): the moments at zero deflection and their
+        # Jacobian in the deflections (N m per rad), the affine-in-u model of eq. (8)-(11)
+        M0, D = table_moment_model(a, meas)
+        Mx, My, Mz = M0[0], M0[1], M0[2]
+        fp = (c["c1"] * r + c["c2"] * p) * q + c["c3"] * Mx + c["c4"] * Mz
+        fq = c["c5"] * p * r - c["c6"] * (p * p - r * r) + c["c7"] * My
+        fr = (c["c8"] * p - c["c2"] * r) * q + c["c4"] * Mx + c["c9"] * Mz
+        return jnp.stack([fp, fq, fr]), la.mm(C, D)
     Mx, My, Mz = body_moments_control_free(a, meas.dynamic_pressure, meas.alpha, meas.beta, w,
                                            meas.true_airspeed)
     fp = (c["c1"] * r + c["c2"] * p) * q + c["c3"] * Mx + c["c4"] * Mz
     fq = c["c5"] * p * r - c["c6"] * (p * p - r * r) + c["c7"] * My
     fr = (c["c8"] * p - c["c2"] * r) * q + c["c4"] * Mx + c["c9"] * Mz
-    C = jnp.array([[c["c3"], 0.0, c["c4"]], [0.0, c["c7"], 0.0], [c["c4"], 0.0, c["c9"]]])
     D = jnp.array([
         [a.span * a.Cl_da, 0.0, a.span * a.Cl_dr],
         [0.0, a.chord * a.Cm_de, 0.0],

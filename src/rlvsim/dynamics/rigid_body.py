@@ -178,16 +178,16 @@ def _safe_norm(v, floor=0.0):
     return jnp.where(s > 0.0, jnp.sqrt(safe), floor)
 
 
-def aerodynamics(aero: LinearAero, v_air_B, omega_air_B, qbar, deflection):
+def aerodynamics(aero: LinearAero, v_air_B, omega_air_B, qbar, deflection, mach=None, altitude=None):
     """Aerodynamic force and moment (N, N m) in body axes; also alpha, beta (rad).
 
     ``v_air_B``: velocity relative to the air mass in body axes (m/s);
     ``omega_air_B``: body rate relative to the air mass (rad/s). The model is chosen by
-    its type at trace time: ``LinearAero`` here, any other (``TableAero``) by its
-    ``loads`` method.
+    its type at trace time: ``LinearAero`` here, any other (``TableAero``, ``TomlTableAero``)
+    by its ``loads`` method, which also gets the Mach number and the altitude (m).
     """
     if not isinstance(aero, LinearAero):
-        return aero.loads(v_air_B, omega_air_B, qbar, deflection)
+        return aero.loads(v_air_B, omega_air_B, qbar, deflection, mach=mach, altitude=altitude)
     V = _safe_norm(v_air_B)
     u, v, w = v_air_B[0], v_air_B[1], v_air_B[2]
     alpha = jnp.arctan2(w, jnp.where(V > 0.0, u, 1.0))
@@ -279,7 +279,8 @@ def evaluate(t, x: PlantState, u: PlantInput, p: PlantParams):
     omega_air_B = x.omega_BI_B - la.mv(C_BI, w_EI_I)
     effectiveness, locked = _fault_state(p, t)
     deflection_aero = x.deflection if effectiveness is None else effectiveness * x.deflection
-    F_B, M_aero_B, alpha, beta = aerodynamics(veh.aero, v_air_B, omega_air_B, qbar, deflection_aero)
+    F_B, M_aero_B, alpha, beta = aerodynamics(veh.aero, v_air_B, omega_air_B, qbar, deflection_aero,
+                                              mach=V / air.speed_of_sound_m_s, altitude=alt)
 
     J = veh.mass.inertia
     g_I = gravitation_I(earth, x.position_I)

@@ -39,6 +39,7 @@ from rlvsim import linalg3 as la
 from rlvsim._pytree import pytree_dataclass, static_field
 from rlvsim.config import InputError
 from rlvsim.units import DEG, FT, LBF, SLUG
+from rlvsim.vehicle.tables import body_loads
 
 #: rlvsim quantity -> DAVE-ML variable name (``name`` attribute) and the unit it must have.
 AERO_NAMES = {
@@ -160,18 +161,11 @@ class TableAero:
                  "aileron": deflection[0] / DEG, "elevator": deflection[1] / DEG, "rudder": deflection[2] / DEG})
         return tuple(f.out(out, k) for k in ("CX", "CY", "CZ", "Cl", "Cm", "Cn"))
 
-    def loads(self, v_air_B, omega_air_B, qbar, deflection):
-        """Force (N) and moment about the CM (N m) in body axes, alpha, beta (rad)."""
-        s = la.dot(v_air_B, v_air_B)
-        V = jnp.where(s > 0.0, jnp.sqrt(jnp.where(s > 0.0, s, 1.0)), 0.0)
-        alpha = jnp.arctan2(v_air_B[2], jnp.where(V > 0.0, v_air_B[0], 1.0))
-        beta = jnp.arcsin(jnp.clip(v_air_B[1] / jnp.where(V > 0.0, V, 1.0), -1.0, 1.0))
-        CX, CY, CZ, Cl, Cm, Cn = self.coefficients(V, alpha, beta, omega_air_B, deflection)
-        qS = qbar * self.reference_area
-        force_B = qS * jnp.stack([CX, CY, CZ])
-        moment_mrc_B = qS * jnp.stack([self.span * Cl, self.chord * Cm, self.span * Cn])
-        moment_B = moment_mrc_B - la.cross(self.cm_from_mrc_B, force_B)
-        return force_B, moment_B, alpha, beta
+    def loads(self, v_air_B, omega_air_B, qbar, deflection, mach=None, altitude=None):
+        """Force (N) and moment about the CM (N m) in body axes, alpha, beta (rad); the
+        F-16 model has no Mach or altitude input (``mach``, ``altitude`` unused)."""
+        return body_loads(lambda V, a, b: self.coefficients(V, a, b, omega_air_B, deflection),
+                          self.reference_area, self.span, self.chord, self.cm_from_mrc_B, v_air_B, omega_air_B, qbar)
 
 
 @pytree_dataclass

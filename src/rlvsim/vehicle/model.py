@@ -33,6 +33,7 @@ from rlvsim._pytree import pytree_dataclass
 from pydantic import field_validator, model_validator
 
 from rlvsim.config import InputError, Q, Strict, _is_file, check_name, load_toml, shipped_path, show, validate
+from rlvsim.vehicle.tables import AeroTablesSection, PropulsionTablesSection
 
 AERO_COEFFICIENTS = {
     # name: (dimension of the unit in the file, description)
@@ -134,9 +135,10 @@ class Vehicle:
     """The numbers of a vehicle (its name stays with the file, outside the PyTree)."""
 
     mass: MassProperties
-    aero: LinearAero  # or a ``TableAero`` (DAVE-ML; rlvsim.vehicle.daveml_vehicle)
+    aero: LinearAero  # or a ``TableAero`` (DAVE-ML) or ``TomlTableAero`` (tables in the file)
     actuators: ActuatorModel
-    #: ``TablePropulsion`` (DAVE-ML) driven by ``PlantInput.throttle``; None: no propulsion
+    #: ``TablePropulsion`` (DAVE-ML) or ``TomlTablePropulsion`` driven by ``PlantInput.throttle``;
+    #: None: no propulsion
     propulsion: Any = None
 
 
@@ -208,6 +210,9 @@ class VehicleFile(Strict):
     #: absent: the vehicle has no control surfaces (deflections are held at zero)
     actuators: ActuatorsSection | None = None
     daveml: DavemlSection | None = None
+    #: table aerodynamics and propulsion written in the file (rlvsim.vehicle.tables)
+    aerodynamic_tables: AeroTablesSection | None = None
+    propulsion_tables: PropulsionTablesSection | None = None
 
     @model_validator(mode="after")
     def _sources(self):
@@ -218,10 +223,16 @@ class VehicleFile(Strict):
                              "mass_properties: required field is missing (or give daveml.mass_properties)")
         if d.mass_inputs and d.mass_properties is None:
             raise ValueError("daveml.mass_inputs: only with daveml.mass_properties")
-        if d.aerodynamics is not None:
+        tables = "daveml.aerodynamics" if d.aerodynamics is not None else (
+            "[aerodynamic_tables]" if self.aerodynamic_tables is not None else None)
+        if d.aerodynamics is not None and self.aerodynamic_tables is not None:
+            raise ValueError("aerodynamic_tables: not allowed with daveml.aerodynamics; give one aerodynamic model")
+        if d.propulsion is not None and self.propulsion_tables is not None:
+            raise ValueError("propulsion_tables: not allowed with daveml.propulsion; give one propulsion model")
+        if tables is not None:
             given = [k for k in self.aerodynamics.model_fields_set if k != "min_airspeed"]
             if given:
-                raise ValueError(f"aerodynamics: {', '.join(sorted(given))}: not allowed with daveml.aerodynamics "
+                raise ValueError(f"aerodynamics: {', '.join(sorted(given))}: not allowed with {tables} "
                                  "(the table model replaces the linear derivatives)")
         return self
 
@@ -271,6 +282,7 @@ def _daveml_path(name: str, base_dir: Path | None, field: str, source: str) -> P
 
 def vehicle_from_file_model(f: VehicleFile, base_dir: Path | None = None, source: str = "vehicle") -> Vehicle:
     from rlvsim.vehicle import daveml_vehicle as dv
+    from rlvsim.vehicle import tables
 
     d = f.daveml or DavemlSection()
     cm_from_mrc = np.zeros(3)
@@ -287,6 +299,8 @@ def vehicle_from_file_model(f: VehicleFile, base_dir: Path | None = None, source
     if d.aerodynamics is not None:
         aero = dv.table_aero(_daveml_path(d.aerodynamics, base_dir, "aerodynamics", source), f.geometry,
                              cm_from_mrc, source)
+    elif f.aerodynamic_tables is not None:
+        aero = tables.toml_table_aero(f.aerodynamic_tables, f.geometry, f.aerodynamics.min_airspeed)
     else:
         aero_fields = f.aerodynamics.model_dump()
         aero = LinearAero(reference_area=f.geometry.reference_area, span=f.geometry.span, chord=f.geometry.chord,
@@ -294,6 +308,8 @@ def vehicle_from_file_model(f: VehicleFile, base_dir: Path | None = None, source
     propulsion = None
     if d.propulsion is not None:
         propulsion = dv.table_propulsion(_daveml_path(d.propulsion, base_dir, "propulsion", source))
+    elif f.propulsion_tables is not None:
+        propulsion = tables.toml_table_propulsion(f.propulsion_tables)
     if f.actuators is None:
         actuators = ActuatorModel(position_limit=jnp.zeros(3), rate_limit=jnp.full(3, jnp.inf),
                                   time_constant=jnp.zeros(3))
