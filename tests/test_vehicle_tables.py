@@ -212,3 +212,14 @@ def test_linear_only_perturbations_refuse_a_table_vehicle(table_rlv, tmp_path):
     sc = scenario_from_dict(data, base_dir=tmp_path, source="mismatch.toml")
     with pytest.raises(InputError, match="mismatch.toml: plant.aero_factors: .*table aerodynamics"):
         sc.plant_params()
+
+
+def test_the_documented_example_is_valid():
+    """The ``[aerodynamic_tables]`` example of docs/scenarios.md validates as written."""
+    import tomllib
+    from pathlib import Path
+
+    text = (Path(__file__).parents[1] / "docs" / "scenarios.md").read_text()
+    start = text.index("```toml\n[aerodynamic_tables]") + len("```toml\n")
+    sec = AeroTablesSection.model_validate(tomllib.loads(text[start:text.index("```", start)])["aerodynamic_tables"])
+    assert sec.force_axes == "wind" and len(sec.Cm) == 3 and sec.Cm[1].times == "elevator"
