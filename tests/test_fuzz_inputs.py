@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import atexit
 import copy
-import json
 import math
 import shutil
 import tempfile
@@ -30,7 +29,7 @@ from typer.testing import CliRunner
 from rlvsim.cli import app
 from rlvsim.config import InputError, output_path
 from rlvsim.units import UNITS
-from toml_writer import _toml_string, _toml_value, dumps  # noqa: F401
+from toml_writer import dumps
 
 FUZZ = settings(derandomize=True, database=None, deadline=None, print_blob=False,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much,

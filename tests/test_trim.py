@@ -16,10 +16,11 @@ from rlvsim.cli import app
 from rlvsim.config import InputError, load_toml
 from rlvsim.scenario import load_scenario, resolve_scenario_path, scenario_from_dict
 from rlvsim.sim.flight import FLIGHT_STATE
-from rlvsim.sim.linearize import flight_rates_at, identify_modes, linearize
+from rlvsim.sim.linearize import identify_modes, linearize
 from rlvsim.sim.run import simulate_open_loop
 from rlvsim.sim.trim import TrimError, scenario_at_trim, trim
 from rlvsim.vehicle.model import load_vehicle, resolve_vehicle_path
+from jacobian_check import assert_matches_central_differences
 
 G0 = 9.80665
 D2R = math.pi / 180.0
@@ -178,30 +179,8 @@ def test_jacobian_matches_central_differences():
     """A and B of the linear model against central differences of the same ds/dt (rtol 1e-6)."""
     lm = linear("case2")
     tp = lm.trim
-    s0 = np.array([tp.flight_state[n] for n in FLIGHT_STATE])
-    u0 = np.array([tp.controls[n] for n in ("aileron", "elevator", "rudder")])
-    p = scenario("case2").plant_params(perturbed=False)
-
-    def f(s, u):
-        return np.asarray(flight_rates_at(s, u, tp.latitude, tp.longitude, p))
-
-    steps = {"V": 1e-2, "h": 1e-1}
-
-    def central(x0, k, h, fun):
-        e = np.zeros_like(x0)
-        e[k] = h
-        return (fun(x0 + e) - fun(x0 - e)) / (2 * h)
-
-    A_fd = np.column_stack([central(s0, k, steps.get(n, 1e-6), lambda s: f(s, u0)) for k, n in enumerate(FLIGHT_STATE)])
-    B_fd = np.column_stack([central(u0, k, 1e-6, lambda u: f(s0, u)) for k in range(3)])
-    for label, J, J_fd, cols in (("A", lm.A, A_fd, FLIGHT_STATE), ("B", lm.B, B_fd, ("aileron", "elevator", "rudder"))):
-        scale = np.abs(J).max(axis=1, keepdims=True)  # per row: each derivative in its own unit
-        allowed = 1e-6 * np.abs(J) + 1e-9 * scale
-        diff = np.abs(J - J_fd)
-        excess = np.where(allowed > 0, diff / np.where(allowed > 0, allowed, 1.0), np.where(diff > 0, np.inf, 0.0))
-        i, j = np.unravel_index(np.argmax(excess), excess.shape)
-        assert excess[i, j] <= 1.0, (f"{label}[d{FLIGHT_STATE[i]}_dot/d{cols[j]}] = {J[i, j]:.9g}, "
-                                     f"central differences {J_fd[i, j]:.9g}")
+    assert_matches_central_differences(lm, scenario("case2").plant_params(perturbed=False), {"V": 1e-2, "h": 1e-1},
+                                       1e-6, rtol=1e-6, row_atol=1e-9)
     assert lm.sys.state_labels == list(FLIGHT_STATE)
     assert lm.sys.input_labels == ["aileron", "elevator", "rudder"]
     assert lm.sys.output_labels == list(FLIGHT_STATE) + ["n_z"]

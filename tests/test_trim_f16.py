@@ -20,9 +20,10 @@ from rlvsim.cli import app
 from rlvsim.config import InputError
 from rlvsim.scenario import load_scenario
 from rlvsim.sim.flight import FLIGHT_STATE
-from rlvsim.sim.linearize import flight_rates_at, linearize
+from rlvsim.sim.linearize import linearize
 from rlvsim.sim.run import simulate_open_loop
 from rlvsim.sim.trim import TrimError, scenario_at_trim, trim
+from jacobian_check import assert_matches_central_differences
 
 FT = 0.3048
 INPUTS = ["aileron", "elevator", "rudder", "throttle"]
@@ -83,29 +84,8 @@ def test_f16_jacobian_matches_central_differences(lin11):
     """A and B (aileron, elevator, rudder, throttle) against central differences of the same
     ds/dt through the F-16's tables (rtol 1e-5: the tables are piecewise linear, the
     steps stay inside one cell)."""
-    tp = lin11.trim
-    s0 = np.array([tp.flight_state[n] for n in FLIGHT_STATE])
-    u0 = np.array([tp.controls[n] for n in INPUTS])
-    p = load_scenario("nesc_case_11").plant_params()
-
-    def f(s, u):
-        return np.asarray(flight_rates_at(s, u, tp.latitude, tp.longitude, p))
-
-    steps = {"V": 1e-3, "h": 1e-2}
-
-    def central(x0, k, h, fun):
-        e = np.zeros_like(x0)
-        e[k] = h
-        return (fun(x0 + e) - fun(x0 - e)) / (2 * h)
-
-    A_fd = np.column_stack([central(s0, k, steps.get(n, 1e-7), lambda s: f(s, u0)) for k, n in enumerate(FLIGHT_STATE)])
-    B_fd = np.column_stack([central(u0, k, 1e-7, lambda u: f(s0, u)) for k in range(4)])
-    for label, J, J_fd, cols in (("A", lin11.A, A_fd, FLIGHT_STATE), ("B", lin11.B, B_fd, INPUTS)):
-        scale = np.abs(J).max(axis=1, keepdims=True)
-        excess = np.abs(J - J_fd) / (1e-5 * np.abs(J) + 1e-8 * scale + 1e-300)
-        i, j = np.unravel_index(np.argmax(excess), excess.shape)
-        assert excess[i, j] <= 1.0, (f"{label}[d{FLIGHT_STATE[i]}_dot/d{cols[j]}] = {J[i, j]:.9g}, "
-                                     f"central differences {J_fd[i, j]:.9g}")
+    assert_matches_central_differences(lin11, load_scenario("nesc_case_11").plant_params(), {"V": 1e-3, "h": 1e-2},
+                                       1e-7, rtol=1e-5, row_atol=1e-8)
     assert lin11.sys.input_labels == INPUTS
     k = FLIGHT_STATE.index
     assert lin11.B[k("V"), 3] > 1.0  # m/s2 per unit throttle: thrust accelerates

@@ -35,7 +35,6 @@ from typing import Any
 import jax.numpy as jnp
 import numpy as np
 
-from rlvsim import linalg3 as la
 from rlvsim._pytree import pytree_dataclass, static_field
 from rlvsim.config import InputError
 from rlvsim.units import DEG, FT, LBF, SLUG
