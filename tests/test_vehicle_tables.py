@@ -223,3 +223,49 @@ def test_the_documented_example_is_valid():
     start = text.index("```toml\n[aerodynamic_tables]") + len("```toml\n")
     sec = AeroTablesSection.model_validate(tomllib.loads(text[start:text.index("```", start)])["aerodynamic_tables"])
     assert sec.force_axes == "wind" and len(sec.Cm) == 3 and sec.Cm[1].times == "elevator"
+
+
+def _with_mass_tables(table_rlv, tmp_path, fuel=0.5, edit=None):
+    """The table RLV with its mass properties from ``[mass_tables]`` over a fuel fraction
+    (7000..8000 kg, inertia +-10 %: the file's values at fuel 0.5) and the CM station."""
+    data = load_toml(table_rlv)
+    mp = data.pop("mass_properties")
+    J = {k: mp[k]["value"] for k in ("Jxx", "Jyy", "Jzz", "Jxz")}
+    data["mass_tables"] = {
+        "inputs": {"fuel": {"value": fuel, "unit": "1"}, "station": {"value": 10.0, "unit": "ft"}},
+        "breakpoints": {"fuel": {"value": [0.0, 1.0], "unit": "1"}, "station": {"value": [0.0, 20.0], "unit": "ft"}},
+        "mass": [{"over": ["fuel"], "value": [7000.0, 8000.0], "unit": "kg"}],
+        **{k: [{"over": ["fuel", "station"], "value": [[0.9 * v, 0.9 * v], [1.1 * v, 1.1 * v]], "unit": "kg*m2"}]
+           for k, v in J.items()}}
+    if edit is not None:
+        edit(data)
+    path = tmp_path / f"rlv_mass_{fuel}.toml"
+    path.write_text(dumps(data))
+    return path
+
+
+def test_mass_properties_from_tables(table_rlv, tmp_path):
+    """``[mass_tables]``: mass and inertia over inputs the file names (a fuel fraction, a
+    station in ft), evaluated at the given inputs: the file's values at fuel 0.5, the
+    interpolated ones elsewhere."""
+    ref = load_vehicle("rlv_mao2019")
+    half = load_vehicle(_with_mass_tables(table_rlv, tmp_path))
+    assert float(half.mass.mass) == pytest.approx(float(ref.mass.mass), rel=1e-12)
+    np.testing.assert_allclose(half.mass.inertia, ref.mass.inertia, rtol=1e-12)
+    empty = load_vehicle(_with_mass_tables(table_rlv, tmp_path, fuel=0.0))
+    assert float(empty.mass.mass) == pytest.approx(7000.0) and float(empty.mass.inertia[0, 0]) == pytest.approx(
+        0.9 * 885.0)
+
+
+@pytest.mark.parametrize("edit, words", [
+    (lambda d: d.update(mass_properties={k: {"value": 1.0, "unit": u} for k, u in (
+        ("mass", "kg"), ("Jxx", "kg*m2"), ("Jyy", "kg*m2"), ("Jzz", "kg*m2"))}), "given by [mass_properties] and"),
+    (lambda d: d["mass_tables"]["inputs"].pop("station"), "breakpoints.station: not an input"),
+    (lambda d: d["mass_tables"].pop("Jyy"), "Jyy: required"),
+    (lambda d: d["mass_tables"]["inputs"]["station"].update(unit="kg"), "is not a unit of mass"),
+    (lambda d: d["mass_tables"]["mass"][0].update(value=[-10.0, -5.0]), "mass_tables.mass: -7.5 kg"),
+])
+def test_bad_mass_tables_are_refused(table_rlv, tmp_path, edit, words):
+    with pytest.raises(InputError) as err:
+        load_vehicle(_with_mass_tables(table_rlv, tmp_path, edit=edit))
+    assert words in str(err.value) and "rlv_mass_0.5.toml" in str(err.value), str(err.value)

@@ -33,7 +33,7 @@ from rlvsim._pytree import pytree_dataclass
 from pydantic import field_validator, model_validator
 
 from rlvsim.config import InputError, Q, Strict, _is_file, check_name, load_toml, shipped_path, show, validate
-from rlvsim.vehicle.tables import AeroTablesSection, PropulsionTablesSection
+from rlvsim.vehicle.tables import AeroTablesSection, MassTablesSection, PropulsionTablesSection
 
 AERO_COEFFICIENTS = {
     # name: (dimension of the unit in the file, description)
@@ -213,14 +213,20 @@ class VehicleFile(Strict):
     #: table aerodynamics and propulsion written in the file (rlvsim.vehicle.tables)
     aerodynamic_tables: AeroTablesSection | None = None
     propulsion_tables: PropulsionTablesSection | None = None
+    mass_tables: MassTablesSection | None = None
 
     @model_validator(mode="after")
     def _sources(self):
         d = self.daveml or DavemlSection()
-        if (self.mass_properties is None) == (d.mass_properties is None):
-            raise ValueError("mass_properties: give either a [mass_properties] section or daveml.mass_properties "
-                             "(exactly one)" if self.mass_properties is not None else
-                             "mass_properties: required field is missing (or give daveml.mass_properties)")
+        sources = [name for name, given in (("[mass_properties]", self.mass_properties is not None),
+                                            ("daveml.mass_properties", d.mass_properties is not None),
+                                            ("[mass_tables]", self.mass_tables is not None)) if given]
+        if len(sources) > 1:
+            raise ValueError(f"mass_properties: given by {' and '.join(sources)}; allowed: exactly one of "
+                             "[mass_properties], daveml.mass_properties, [mass_tables]")
+        if not sources:
+            raise ValueError("mass_properties: required field is missing (or give daveml.mass_properties or "
+                             "[mass_tables])")
         if d.mass_inputs and d.mass_properties is None:
             raise ValueError("daveml.mass_inputs: only with daveml.mass_properties")
         tables = "daveml.aerodynamics" if d.aerodynamics is not None else (
@@ -290,6 +296,10 @@ def vehicle_from_file_model(f: VehicleFile, base_dir: Path | None = None, source
         mp = dv.mass_properties(_daveml_path(d.mass_properties, base_dir, "mass_properties", source), d.mass_inputs)
         m = MassSection.model_construct(**{k: mp[k] for k in ("mass", "Jxx", "Jyy", "Jzz", "Jxz", "Jxy", "Jyz")})
         cm_from_mrc = np.array([mp["dx"], mp["dy"], mp["dz"]])
+    elif f.mass_tables is not None:
+        m = MassSection.model_construct(**tables.mass_from_tables(f.mass_tables))
+        if not m.mass > 0:
+            raise InputError.at(source, "mass_tables.mass", f"{m.mass:g} kg at the given inputs; allowed: > 0")
     else:
         m = f.mass_properties
     J = inertia_tensor(m.Jxx, m.Jyy, m.Jzz, m.Jxy, m.Jxz, m.Jyz)

@@ -28,6 +28,12 @@ Propulsion: outputs ``force_x, force_y, force_z`` (a force unit) and ``moment_x,
 moment_y, moment_z`` (a moment unit) in body axes, the force acting at the centre of mass
 unless a moment is given; inputs ``throttle`` (0..1, ``PlantInput.throttle``),
 ``altitude``, ``mach``.
+
+Mass properties (``[mass_tables]``): outputs ``mass``, ``Jxx``, ``Jyy``, ``Jzz`` (required)
+and ``Jxz``, ``Jxy``, ``Jyz`` over inputs the file names itself (a fuel fraction, a
+centre-of-mass position, ...), each given a constant value in ``inputs``; evaluated once,
+when the vehicle is read, as a DAVE-ML mass model is (the F-16's inertia as a function of
+its CM position). The mass properties are constant during a run.
 """
 
 from __future__ import annotations
@@ -98,16 +104,52 @@ def _term_dimension(term, dim: str, axes: dict[str, str], factors: tuple[str, ..
     return None
 
 
+def dimension_of_unit(unit) -> str | None:
+    """The dimension (``rlvsim.units.UNITS``) a unit spelling belongs to ("1": dimensionless)."""
+    if not isinstance(unit, str):
+        return None
+    for dim, table in UNITS.items():
+        if unit in table:
+            return dim
+    return None
+
+
+def free_axes(section) -> dict[str, str]:
+    """The inputs of a mass-tables section, named by the file, each with the dimension of
+    its given value; refused where a value is malformed or its breakpoints' unit is of
+    another dimension."""
+    ax = {}
+    for var, raw in section.inputs.items():
+        if not var.isidentifier():
+            raise ValueError(f"inputs.{var}: not a name; allowed: letters, digits and _")
+        if not isinstance(raw, dict) or set(raw) != {"value", "unit"}:
+            raise ValueError(f"inputs.{var}: expected {{ value = ..., unit = ... }}, got {show(raw)}")
+        dim = dimension_of_unit(raw["unit"])
+        if dim is None:
+            raise ValueError(f"inputs.{var}.unit: {show(raw['unit'])} is not a unit; allowed: "
+                             + ", ".join(f'"{u}"' for t in UNITS.values() for u in t))
+        v = raw["value"]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
+            raise ValueError(f"inputs.{var}.value: expected a finite number, got {show(v)}")
+        ax[var] = dim
+    for var in section.breakpoints:
+        if var not in ax:
+            raise ValueError(f"breakpoints.{var}: not an input; give its value in inputs.{var} (given: "
+                             f"{', '.join(ax) or 'none'})")
+    return ax
+
+
 def _tables_section(name: str, axes: dict[str, str], factors: tuple[str, ...], outputs: dict[str, str]):
     """The schema of a ``[..._tables]`` section (outputs: name -> dimension of a plain term)."""
     from pydantic import create_model
 
     def check(self):
         bps = {}
+        ax = axes if axes is not None else free_axes(self)
         for var, raw in self.breakpoints.items():
-            if var not in axes:
-                raise ValueError(f"breakpoints.{var}: not an input of the tables; allowed: {', '.join(axes)}")
-            dim = axes[var]
+            if var not in ax:
+                raise ValueError(f"breakpoints.{var}: not an input of the tables; allowed: {', '.join(ax)}")
+            dim = ax[var]
             if not isinstance(raw, dict) or set(raw) != {"value", "unit"}:
                 raise ValueError(f"breakpoints.{var}: expected {{ value = [...], unit = ... }}, got {show(raw)}")
             unit = raw["unit"]
@@ -138,14 +180,14 @@ def _tables_section(name: str, axes: dict[str, str], factors: tuple[str, ...], o
                                      f"{term.over}: {want}")
                 if int(np.prod(want, dtype=np.int64)) > MAX_CELLS:
                     raise ValueError(f"{where}: {int(np.prod(want))} cells; allowed: at most {MAX_CELLS}")
-                if term.times is not None and term.times not in tuple(axes) + factors:
+                if term.times is not None and term.times not in tuple(ax) + factors:
                     raise ValueError(f"{where}.times: {term.times!r} is not an input; allowed: "
-                                     f"{', '.join(tuple(axes) + factors)}")
-                term_dim = _term_dimension(term, dim, axes, factors)
+                                     f"{', '.join(tuple(ax) + factors)}")
+                term_dim = _term_dimension(term, dim, ax, factors)
                 if term_dim is None:
                     raise ValueError(f"{where}.times: a {dim} term can be multiplied by "
                                      + ("a dimensionless input or an angle" if dim == "dimensionless" else
-                                        "a dimensionless input") + f"; {term.times!r} is a {axes[term.times]}")
+                                        "a dimensionless input") + f"; {term.times!r} is a {ax[term.times]}")
                 if term.unit not in UNITS[term_dim]:
                     raise ValueError(f"{where}.unit: {show(term.unit)} is not a unit of {term_dim}; allowed: "
                                      + ", ".join(f'"{u}"' for u in UNITS[term_dim]))
@@ -154,6 +196,10 @@ def _tables_section(name: str, axes: dict[str, str], factors: tuple[str, ...], o
                     raise ValueError(f"{where}.value: must be finite")
         if not any(getattr(self, out) for out in outputs):
             raise ValueError(f"no terms: give at least one of {', '.join(outputs)}")
+        if axes is None:  # mass tables: every term's outputs are required, at the given inputs
+            missing = [out for out in outputs if out in MASS_REQUIRED and not getattr(self, out)]
+            if missing:
+                raise ValueError(f"{', '.join(missing)}: required (at least one term each)")
         if "force_axes" in type(self).model_fields:
             other = {"body": "wind", "wind": "body"}[self.force_axes]
             wrong = [k for k in FORCE_AXES[other] if k not in FORCE_AXES[self.force_axes] and getattr(self, k)]
@@ -165,12 +211,19 @@ def _tables_section(name: str, axes: dict[str, str], factors: tuple[str, ...], o
 
     fields = {"breakpoints": (dict[str, Any], {}), "extrapolate": (Literal["hold", "linear"], "hold")}
     fields.update({out: (list[TermSection], []) for out in outputs})
+    if axes is None:
+        fields["inputs"] = (dict[str, Any], {})
     if name == "AeroTablesSection":
         fields["moment_reference"] = (QVec("length", 3), (0.0, 0.0, 0.0))
         fields["force_axes"] = (Literal["body", "wind"], "body")
     return create_model(name, __base__=Strict, __validators__={"_check": model_validator(mode="after")(check)},
                         **fields)
 
+
+#: mass properties from tables: output -> dimension; the inertia products may be left out
+MASS_OUTPUTS = {"mass": "mass", "Jxx": "inertia", "Jyy": "inertia", "Jzz": "inertia", "Jxz": "inertia",
+                "Jxy": "inertia", "Jyz": "inertia"}
+MASS_REQUIRED = ("mass", "Jxx", "Jyy", "Jzz")
 
 AeroTablesSection = _tables_section("AeroTablesSection", AERO_AXES, RATE_FACTORS,
                                     {k: "dimensionless" for k in AERO_OUTPUTS})
@@ -309,3 +362,16 @@ def toml_table_aero(section, geometry, min_airspeed: float) -> TomlTableAero:
 
 def toml_table_propulsion(section) -> TomlTablePropulsion:
     return TomlTablePropulsion(tables=compile_tables(section, PROP_AXES, PROP_OUTPUTS))
+
+
+MassTablesSection = _tables_section("MassTablesSection", None, (), MASS_OUTPUTS)
+
+
+def mass_from_tables(section) -> dict[str, float]:
+    """Mass (kg) and inertia components (kg m^2) of a validated ``[mass_tables]`` at its
+    constant ``inputs`` (evaluated once, when the vehicle is read, as a DAVE-ML mass model)."""
+    ax = free_axes(section)
+    tables = compile_tables(section, ax, MASS_OUTPUTS)
+    inputs = {v: float(raw["value"]) * UNITS[ax[v]][raw["unit"]] for v, raw in section.inputs.items()}
+    out = tables.evaluate(inputs)
+    return {k: float(np.asarray(out[k])) for k in MASS_OUTPUTS}
