@@ -45,7 +45,8 @@ def _linear_rlv_as_tables(path):
         "Cl": [const("Cl_beta", "beta"), const("Cl_da", "aileron"), const("Cl_dr", "rudder"),
                {"value": a["Cl_r"], "unit": "1", "times": "r_hat"}],
         "Cm": [{"over": ["alpha", "elevator"], "unit": "1",
-                "value": [[a["Cm0"] + a["Cm_alpha"] * x * D2R + a["Cm_de"] * y * D2R for y in de_bp] for x in alpha_bp]},
+                "value": [[a["Cm0"] + a["Cm_alpha"] * x * D2R + a["Cm_de"] * y * D2R for y in de_bp]
+                          for x in alpha_bp]},
                const("Cm_beta", "beta"), {"value": a["Cm_q"], "unit": "1", "times": "q_hat"}],
         "Cn": [const("Cn_beta", "beta"), const("Cn_da", "aileron"), const("Cn_dr", "rudder"),
                {"value": a["Cn_p"], "unit": "1", "times": "p_hat"}],
@@ -67,7 +68,8 @@ def test_interpolation_matches_scipy():
     mach, alpha, de = [0.5, 1.2, 3.0, 8.0], [-5.0, 0.0, 10.0, 20.0, 35.0], [-20.0, 0.0, 20.0]
     values = rng.normal(size=(4, 5, 3))
     grid = (np.array(mach), np.array(alpha) * D2R, np.array(de) * D2R)
-    pts = np.column_stack([rng.uniform(0.0, 10.0, 200), rng.uniform(-10, 45, 200) * D2R, rng.uniform(-25, 25, 200) * D2R])
+    pts = np.column_stack([rng.uniform(0.0, 10.0, 200), rng.uniform(-10, 45, 200) * D2R,
+                           rng.uniform(-25, 25, 200) * D2R])
     for extrapolate in ("hold", "linear"):
         sec = AeroTablesSection.model_validate({
             "extrapolate": extrapolate,

@@ -185,26 +185,23 @@ def body_acceleration_model(vehicle: Vehicle, meas: FlightOutputs):
     w = meas.omega_BI_B
     p, q, r = w[0], w[1], w[2]
     C = jnp.array([[c["c3"], 0.0, c["c4"]], [0.0, c["c7"], 0.0], [c["c4"], 0.0, c["c9"]]])
-    if not isinstance(a, LinearAero):
+    if isinstance(a, LinearAero):
+        M = body_moments_control_free(a, meas.dynamic_pressure, meas.alpha, meas.beta, w, meas.true_airspeed)
+        D = jnp.array([
+            [a.span * a.Cl_da, 0.0, a.span * a.Cl_dr],
+            [0.0, a.chord * a.Cm_de, 0.0],
+            [a.span * a.Cn_da, 0.0, a.span * a.Cn_dr],
+        ])
+        Gu = meas.dynamic_pressure * a.reference_area * la.mm(C, D)
+    else:
         # a table model (DAVE-ML or TOML tables): the moments at zero deflection and their
         # Jacobian in the deflections (N m per rad), the affine-in-u model of eq. (8)-(11)
-        M0, D = table_moment_model(a, meas)
-        Mx, My, Mz = M0[0], M0[1], M0[2]
-        fp = (c["c1"] * r + c["c2"] * p) * q + c["c3"] * Mx + c["c4"] * Mz
-        fq = c["c5"] * p * r - c["c6"] * (p * p - r * r) + c["c7"] * My
-        fr = (c["c8"] * p - c["c2"] * r) * q + c["c4"] * Mx + c["c9"] * Mz
-        return jnp.stack([fp, fq, fr]), la.mm(C, D)
-    Mx, My, Mz = body_moments_control_free(a, meas.dynamic_pressure, meas.alpha, meas.beta, w,
-                                           meas.true_airspeed)
+        M, D = table_moment_model(a, meas)
+        Gu = la.mm(C, D)
+    Mx, My, Mz = M[0], M[1], M[2]
     fp = (c["c1"] * r + c["c2"] * p) * q + c["c3"] * Mx + c["c4"] * Mz
     fq = c["c5"] * p * r - c["c6"] * (p * p - r * r) + c["c7"] * My
     fr = (c["c8"] * p - c["c2"] * r) * q + c["c4"] * Mx + c["c9"] * Mz
-    D = jnp.array([
-        [a.span * a.Cl_da, 0.0, a.span * a.Cl_dr],
-        [0.0, a.chord * a.Cm_de, 0.0],
-        [a.span * a.Cn_da, 0.0, a.span * a.Cn_dr],
-    ])
-    Gu = meas.dynamic_pressure * a.reference_area * la.mm(C, D)
     return jnp.stack([fp, fq, fr]), Gu
 
 

@@ -17,10 +17,10 @@ Aerodynamics: outputs the force coefficients in body axes, ``CX, CY, CZ`` (as th
 model's), or with ``force_axes = "wind"`` the drag, side-force and lift coefficients
 ``CD, CY, CL`` (force = C_BW [-CD, CY, -CL] qbar S, as the linear model's), and the
 body-axis moment coefficients ``Cl, Cm, Cn`` about the moment reference centre
-(``moment_reference``, body axes, relative to the centre of mass: default 0); inputs ``mach``, ``altitude``, ``airspeed``, ``alpha``,
-``beta``, ``aileron``, ``elevator``, ``rudder`` (table axes and factors) and the
-non-dimensional rates ``p_hat = p b / 2V``, ``q_hat = q c / 2V``, ``r_hat = r b / 2V``
-(factors only; rates relative to the air mass). A term without a factor, or with a rate
+(``moment_reference``, body axes, relative to the centre of mass: default 0); inputs
+``mach``, ``altitude``, ``airspeed``, ``alpha``, ``beta``, ``aileron``, ``elevator``,
+``rudder`` (table axes and factors) and the non-dimensional rates ``p_hat = p b / 2V``,
+``q_hat = q c / 2V``, ``r_hat = r b / 2V`` (factors only; rates relative to the air mass). A term without a factor, or with a rate
 factor, is dimensionless (unit ``"1"``); with an angle factor it is per angle
 (``"1/rad"`` or ``"1/deg"``).
 
