@@ -43,7 +43,7 @@ def test_non_positive_sample_rate_refused():
 
 def test_unknown_controller_refused():
     sc = scenario_from_dict(copy.deepcopy(CASE2))
-    allowed = "allowed: none, cafhc, afhc, backstepping, lqr, ndi, pid, smc"
+    allowed = "allowed: none, cafhc, afhc, backstepping, daveml, lqr, ndi, pid, smc"
     with pytest.raises(InputError, match=f"unknown controller 'mpc'; {allowed}"):
         controller_params(sc, "mpc")
     result = CliRunner().invoke(app, ["run", "case2", "--controller", "mpc"])
@@ -53,5 +53,5 @@ def test_unknown_controller_refused():
 def test_registry_finds_the_controller_modules():
     from rlvsim.control.registry import controller_names, controllers
 
-    assert controller_names() == ("none", "cafhc", "afhc", "backstepping", "lqr", "ndi", "pid", "smc")
+    assert controller_names() == ("none", "cafhc", "afhc", "backstepping", "daveml", "lqr", "ndi", "pid", "smc")
     assert controllers()["afhc"].__module__ == "rlvsim.control.afhc"

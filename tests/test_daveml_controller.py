@@ -103,7 +103,7 @@ def test_cross_track_state_integrates_the_side_velocity(flight):
     s1, _, info = ctrl.step(p, jnp.asarray(3.0), 20.0, meas)
     V = 400 * math.sqrt(2) * FT_M
     assert float(s1) == pytest.approx(3.0 + 0.01 * V * math.sin(math.radians(5.0)), rel=1e-9)
-    assert float(info["lateral_deviation_ft"]) == pytest.approx((3.0 - 2000 * FT_M) / FT_M, rel=1e-12)
+    assert float(info["lateral_deviation"]) == pytest.approx(3.0 - 2000 * FT_M, rel=1e-12)  # m
     x = ctrl.inputs(p, 19.99, meas, 3.0, jnp.zeros(3))
     assert float(x["latOffset"]) == pytest.approx(3.0 / FT_M)
     # without cross-track feedback (cases 13.1-13.3) the file sees no lateral deviation
@@ -170,3 +170,33 @@ def test_the_trim_residual_vanishes_at_the_trim_of_case_11(f16_trim):
     assert general.pitch == pytest.approx(theta, abs=1e-9)
     assert general.throttle == pytest.approx(throttle, abs=1e-9)
     assert general.controls["elevator"] == pytest.approx(math.radians(-25.0 * stick), abs=1e-9)
+
+
+def test_the_autopilot_is_a_registered_controller(nesc_frames):
+    """``rlvsim.simulate(scenario, "daveml")``: the registry's controller, its parameters
+    from ``[daveml_controller]``, its trimmed start and 200 Hz sampling through the
+    interface's optional hooks, flies case 13.1 (autopilot on, a 100 ft climb command at
+    t = 5 s) as the NESC runner does (``simulate_daveml``), to 1e-6 ft over 10 s; it
+    records the throttle and no attitude command or error (it tracks none)."""
+    from rlvsim.control.daveml_controller import DavemlAutopilot
+    from rlvsim.control.registry import resolve
+    from rlvsim.scenario import load_scenario
+    from rlvsim.sim.run import simulate
+    from rlvsim.verify.nesc import nesc_columns
+
+    assert resolve("daveml") is DavemlAutopilot
+    sc = load_scenario("nesc_case_13p1")
+    sc.spec = sc.spec.model_copy(update={"simulation": sc.spec.simulation.model_copy(update={"duration": 10.0})})
+    result = simulate(sc, "daveml")
+    assert result.completed and result.dataset.attrs["sample_rate_hz"] == 200.0
+    ds = result.dataset
+    assert "throttle" in ds and "error" not in ds and "command" not in ds and "power_lever_angle" in ds
+    ours = nesc_columns(ds)
+    ref = nesc_frames("13p1")
+    both = ours.index.intersection(ref.index)
+    assert len(both) >= 90 and both.max() >= 9.9
+    diff = np.abs(ours.loc[both, "altitudeMsl_ft"] - ref.loc[both, "altitudeMsl_ft"])
+    assert float(diff.max()) < 1e-6
+    assert float(ref.loc[both, "altitudeMsl_ft"].max()) > 10013.0 + 20.0  # the climb is under way
+    titles = [ax.get_title(loc="left") for ax in result.plot().axes]  # no command: altitude and throttle panels
+    assert titles == ["(a) Attitude", "(b) Altitude", "(c) Control-surface deflection", "(d) Throttle command"]

@@ -277,6 +277,8 @@ def paper_figures(case1: dict, case2: dict, out_dir) -> list[Path]:
 def plot_run(ds) -> Figure:
     """Overview of one run (for ``SimulationResult.plot()``): attitude vs command, error,
     deflections with the limits, and the blend weight tau (2 x 2 panels, 1500 x 1050 px).
+    A run that tracks no attitude reference (the DAVE-ML autopilot) shows the altitude in
+    place of the error, and the throttle, where recorded, in place of tau.
 
     A completed run is autoscaled. For a failed run the y-ranges are set from its
     first 95 % (the final runaway before the failure leaves the axes)."""
@@ -299,23 +301,34 @@ def plot_run(ds) -> Figure:
         if not is_completed(ds):
             _ylim(ax, [np.asarray(a)[body] for a in arrays], pad=pad)
 
+    tracked = "command" in ds and "error" in ds
     ax = axes[0]
-    att, cmd = values_deg(ds["attitude"]), values_deg(ds["command"])
+    att = values_deg(ds["attitude"])
+    cmd = values_deg(ds["command"]) if tracked else None
     for i, ch in enumerate(_channels(ds)):
         ax.plot(t, att[:, i], color=colors[i % 3], linewidth=1.1, label=ch)
-        ax.plot(t, cmd[:, i], color=colors[i % 3], linewidth=0.9, linestyle="--", label=f"{ch} command")
-    scale(ax, att, cmd)
+        if tracked:
+            ax.plot(t, cmd[:, i], color=colors[i % 3], linewidth=0.9, linestyle="--", label=f"{ch} command")
+    scale(ax, att, *([cmd] if tracked else []))
     ax.set_ylabel("Attitude (deg)")
-    ax.set_title("(a) Attitude (solid) and command (dashed)", loc="left", fontsize=9)
+    ax.set_title("(a) Attitude (solid) and command (dashed)" if tracked else "(a) Attitude", loc="left", fontsize=9)
 
     ax = axes[1]
-    err = values_deg(ds["error"])
-    for i, ch in enumerate(_channels(ds)):
-        ax.plot(t, err[:, i], color=colors[i % 3], linewidth=1.1, label=ch)
-    ax.axhline(0.0, color="0.6", linewidth=0.6)
-    scale(ax, err, np.zeros_like(err))
-    ax.set_ylabel("Tracking error (deg)")
-    ax.set_title("(b) Tracking error, command \u2212 attitude", loc="left", fontsize=9)
+    if tracked:
+        err = values_deg(ds["error"])
+        for i, ch in enumerate(_channels(ds)):
+            ax.plot(t, err[:, i], color=colors[i % 3], linewidth=1.1, label=ch)
+        ax.axhline(0.0, color="0.6", linewidth=0.6)
+        scale(ax, err, np.zeros_like(err))
+        ax.set_ylabel("Tracking error (deg)")
+        ax.set_title("(b) Tracking error, command \u2212 attitude", loc="left", fontsize=9)
+    else:
+        alt = np.asarray(ds["altitude"].values, dtype=float)
+        ax.plot(t, alt, color="black", linewidth=1.1, label="altitude")
+        scale(ax, alt)
+        ax.ticklabel_format(axis="y", useOffset=False)
+        ax.set_ylabel("Altitude (m)")
+        ax.set_title("(b) Altitude", loc="left", fontsize=9)
 
     ax = axes[2]
     defl = values_deg(ds["deflection"])
@@ -329,13 +342,19 @@ def plot_run(ds) -> Figure:
     ax.set_title("(c) Control-surface deflection", loc="left", fontsize=9)
 
     ax = axes[3]
-    if "tau" in ds:
-        ax.plot(t, np.asarray(ds["tau"].values, dtype=float), color="black", linewidth=1.1, label="tau")
-        ax.set_ylim(-0.05, 1.05)
+    if "tau" in ds or "throttle" not in ds:
+        if "tau" in ds:
+            ax.plot(t, np.asarray(ds["tau"].values, dtype=float), color="black", linewidth=1.1, label="tau")
+            ax.set_ylim(-0.05, 1.05)
+        else:
+            ax.text(0.5, 0.5, "no tau recorded", transform=ax.transAxes, ha="center", va="center")
+        ax.set_ylabel("Blend weight tau (1)")
+        ax.set_title("(d) Blend weight tau of the tracking / stabilisation laws", loc="left", fontsize=9)
     else:
-        ax.text(0.5, 0.5, "no tau recorded", transform=ax.transAxes, ha="center", va="center")
-    ax.set_ylabel("Blend weight tau (1)")
-    ax.set_title("(d) Blend weight tau of the tracking / stabilisation laws", loc="left", fontsize=9)
+        ax.plot(t, np.asarray(ds["throttle"].values, dtype=float), color="black", linewidth=1.1, label="throttle")
+        ax.set_ylim(-0.05, 1.05)
+        ax.set_ylabel("Throttle (0..1)")
+        ax.set_title("(d) Throttle command", loc="left", fontsize=9)
 
     for ax in axes:
         ax.grid(True, linewidth=0.4, alpha=0.5)

@@ -18,6 +18,17 @@ class declares its parameters and builds itself from a scenario:
     object and the PyTree of numbers that the loop carries (batched under ``vmap``,
     differentiable).
 
+Optional, for a controller that is more than an attitude law (the DAVE-ML autopilot of
+``rlvsim.control.daveml_controller``):
+
+``sample_rate: float``
+    its own sample rate (Hz) instead of the scenario's ``[controller] sample_rate``;
+``initial_state(params, scenario) -> PlantState``
+    the state the run starts from instead of the scenario's ``[initial]`` (a trim);
+``tracks_reference: bool``
+    False for a controller that ignores ``ref``: the run records no attitude command
+    and tracking error.
+
 and two pure functions over PyTrees:
 
 ``init(params, meas) -> state``

@@ -26,16 +26,22 @@ What each case feeds the file (docs/verification.md, NESC check cases 11-16):
   US76), alpha, beta, roll, pitch, yaw (deg), body rates p, q, r (rad/s; relative to
   the Earth, i.e. the air mass, by default: ``body_rates``), latitude and longitude (deg).
 
-The controller follows ``rlvsim.control.base``: ``init(params, meas)`` and
-``step(params, state, t, meas, ref=None)``; ``ref`` (an attitude reference) is ignored,
-the commands are the parameters'.
+The controller follows ``rlvsim.control.base`` and is registered as ``daveml``
+(``rlvsim run nesc_case_13p1 --controller daveml``, ``rlvsim.simulate(..., "daveml")``):
+``Parameters`` is the ``[daveml_controller]`` section (or ``[controllers.daveml]``, or a
+parameter file), ``build`` trims the vehicle at the start point (``setup``), and the
+optional hooks of the interface give the trimmed start (``initial_state``) and the
+sample rate (``sample_rate``); ``init(params, meas)`` and ``step(params, state, t,
+meas, ref=None)``. ``ref`` (an attitude reference) is ignored (``tracks_reference =
+False``): the commands are the parameters'. ``simulate_daveml`` flies the same
+controller in chunks of one compiled loop, for the NESC check cases.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import functools
-from typing import Literal
+from typing import Any, ClassVar, Literal
 
 import jax
 import jax.numpy as jnp
@@ -110,6 +116,8 @@ class DavemlAutopilotParams:
     cross_track_on: jnp.ndarray = 0.0
     circumnavigator: jnp.ndarray = 1.0
     rho_sl: float = 1.225
+    #: the trimmed start (``PlantState``) of the run, from ``build``
+    start: Any = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -123,7 +131,28 @@ class DavemlAutopilot:
 
     file: str = "F16_control"
     body_rates: Literal["earth", "inertial", "ned"] = "earth"
+    sample_rate: float = 200.0
     name: str = "daveml"
+
+    #: the scenario section when ``[controllers.daveml]`` is absent
+    parameter_sections: ClassVar[tuple[str, ...]] = ("daveml_controller",)
+    #: the commands are the parameters'; no attitude reference is tracked
+    tracks_reference: ClassVar[bool] = False
+    DIAGNOSTICS: ClassVar[dict] = {
+        "power_lever_angle": ((), "1", "power-lever angle command of the DAVE-ML controller (PLA / 100)"),
+        "lateral_deviation": ((), "m", "lateral deviation fed to the controller, + right of the desired track"),
+    }
+
+    @classmethod
+    def build(cls, parameters, scenario):
+        """Trim at the scenario's start point with the controller in its mode (``setup``);
+        returns the controller and its parameters, the trimmed start among them."""
+        ctrl, params, _, x0, _ = setup(scenario, parameters)
+        return ctrl, dataclasses.replace(params, start=x0)
+
+    def initial_state(self, params: DavemlAutopilotParams, scenario):
+        """The state the run starts from: the trim of ``build``."""
+        return params.start
 
     def init(self, params: DavemlAutopilotParams, meas: FlightOutputs):
         return jnp.zeros(())  # cross-track distance right of the base-course line (m)
@@ -162,9 +191,8 @@ class DavemlAutopilot:
         ground = jnp.sqrt(v[0] ** 2 + v[1] ** 2)
         chi = jnp.arctan2(v[1], v[0])
         new = state + params.dt * ground * jnp.sin(chi - params.course.value)
-        info = {"elevator_deg": out["el"], "aileron_deg": out["ail"], "rudder_deg": out["rdr"],
-                "pla_pct": out["PWR"],
-                "lateral_deviation_ft": params.cross_track_on * (state - params.track_offset.at(t)) / FT}
+        info = {"power_lever_angle": out["PWR"] / 100.0,
+                "lateral_deviation": params.cross_track_on * (state - params.track_offset.at(t))}
         return new, u, info
 
 
@@ -219,6 +247,11 @@ class DavemlControllerSection(Strict):
     course_step_time: Q("time", ge=0) = float("inf")
     track_offset: Q("length") = 0.0
     track_offset_time: Q("time", ge=0) = float("inf")
+
+
+DavemlAutopilot.Parameters = DavemlControllerSection
+#: found by the registry (``rlvsim.control.registry``)
+CONTROLLER = DavemlAutopilot
 
 
 # ----------------------------------------------------------------------------- trim
@@ -280,15 +313,16 @@ def trim_level(controller, params, plant, start: dict, z0, iterations: int = 40,
 
 # ----------------------------------------------------------------------------- running a scenario
 
-def setup(scenario):
+def setup(scenario, section: DavemlControllerSection | None = None):
     """(controller, params, plant params, initial state, trim) of a scenario with a
-    ``[daveml_controller]`` section; ``trim`` is None or (pitch, throttle, stick, residual)."""
+    ``[daveml_controller]`` section (or the given ``section``); ``trim`` is None or
+    (pitch, throttle, stick, residual)."""
     from rlvsim.scenario import _initial_state_jit
 
-    c = scenario.spec.daveml_controller
+    c = scenario.spec.daveml_controller if section is None else section
     if c is None:
         raise InputError(f"{scenario.source}: [daveml_controller]: missing; the scenario has no DAVE-ML controller")
-    ctrl = DavemlAutopilot(file=c.file, body_rates=c.body_rates)
+    ctrl = DavemlAutopilot(file=c.file, body_rates=c.body_rates, sample_rate=float(c.sample_rate))
     _compiled(c.file)
     i = scenario.spec.initial
     plant = scenario.plant_params()

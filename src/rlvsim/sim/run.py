@@ -117,9 +117,11 @@ def _controller_init(controller, cparams, meas0):
     return controller.init(cparams, meas0)
 
 
-def closed_loop_spec(scenario: Scenario) -> LoopSpec:
+def closed_loop_spec(scenario: Scenario, sample_rate: float | None = None) -> LoopSpec:
+    """The loop of a closed-loop run: the scenario's ``[controller]`` sample rate, or
+    ``sample_rate`` (Hz: a controller's own, ``DavemlAutopilot.sample_rate``)."""
     s = scenario.spec.simulation
-    dt_sample = 1.0 / scenario.spec.controller.sample_rate
+    dt_sample = 1.0 / (scenario.spec.controller.sample_rate if sample_rate is None else sample_rate)
     substeps = dt_sample / s.step
     save_every = s.output_interval / dt_sample
     n_blocks = s.duration / s.output_interval
@@ -139,11 +141,14 @@ def controller_section(scenario: Scenario, cls, params=None):
 
     In order: ``params`` (a dict, or the path of a TOML file holding the section's keys),
     the scenario's ``[controllers.<name>]``, the sections the class also reads
-    (``parameter_sections``), and the paper's legacy ``[cafhc]`` for those reading CAFHC's
-    gains. ``None`` for a controller without parameters."""
+    (``parameter_sections``), under ``[controllers]`` or at the top level of the file (the
+    paper's legacy ``[cafhc]``, the F-16 cases' ``[daveml_controller]``). ``None`` for a
+    controller without parameters."""
     from pathlib import Path
 
     from rlvsim.config import InputError, load_toml, validate
+
+    from pydantic import BaseModel
 
     model = getattr(cls, "Parameters", None)
     name = getattr(cls, "name", cls.__name__)
@@ -159,8 +164,9 @@ def controller_section(scenario: Scenario, cls, params=None):
     for key in (name, *getattr(cls, "parameter_sections", ())):
         if key in sections:
             return _validate_section(model, sections[key], f"{scenario.source}: controllers.{key}")
-        if key == "cafhc" and scenario.spec.cafhc is not None:
-            return scenario.spec.cafhc
+        top = getattr(scenario.spec, key, None)  # a top-level section: [cafhc], [daveml_controller]
+        if isinstance(top, BaseModel) and isinstance(top, model):
+            return top
     try:
         return model.model_validate({})
     except Exception:
@@ -229,10 +235,12 @@ def simulate(scenario: Scenario | str, controller: str = "cafhc", params=None) -
     ctrl, cparams = controller_params(scenario, controller, params)
     controller = getattr(ctrl, "name", controller)
     rparams = scenario.reference_params()
-    spec = closed_loop_spec(scenario)
+    sample_rate = getattr(ctrl, "sample_rate", None)
+    spec = closed_loop_spec(scenario, sample_rate)
     check_history_memory(scenario, spec)
     p = scenario.plant_params()
-    x0 = scenario.initial_state()
+    # a controller that trims the vehicle first (the DAVE-ML autopilot) gives the start
+    x0 = ctrl.initial_state(cparams, scenario) if hasattr(ctrl, "initial_state") else scenario.initial_state()
     meas0 = _initial_measurement(x0, p)
     sensor, sparams = sensor_of(scenario.spec.measurement, spec.dt_sample)
     s0 = None if sensor is None else sensor.init(sparams, meas0)
@@ -244,7 +252,7 @@ def simulate(scenario: Scenario | str, controller: str = "cafhc", params=None) -
     attrs = {"scenario": scenario.name, "vehicle": scenario.vehicle_name, "controller": controller,
              "earth_model": scenario.spec.earth.model, "status": status.name,
              "status_description": status.description, "integrator": "rk4", "step_s": scenario.spec.simulation.step,
-             "sample_rate_hz": scenario.spec.controller.sample_rate,
+             "sample_rate_hz": scenario.spec.controller.sample_rate if sample_rate is None else sample_rate,
              "deflection_limit_deg": float(np.degrees(np.max(np.asarray(p.vehicle.actuators.position_limit)))),
              "deflection_limits_deg": [float(v) for v in np.degrees(np.asarray(p.vehicle.actuators.position_limit))],
              "deflection_rate_limits_deg_s": [float(v) for v in np.degrees(np.asarray(p.vehicle.actuators.rate_limit))],
@@ -255,11 +263,14 @@ def simulate(scenario: Scenario | str, controller: str = "cafhc", params=None) -
     keep = np.asarray(ok, dtype=bool)
     att = np.stack([np.asarray(meas.roll), np.asarray(meas.pitch), np.asarray(meas.yaw)], axis=-1)[keep] * R2D
     ds["attitude"] = (("time", "channel"), att, {"units": "deg", "long_name": "roll, pitch, yaw angles"})
-    ds["command"] = (("time", "channel"), np.asarray(info["command"])[keep] * R2D,
-                     {"units": "deg", "long_name": "attitude command"})
-    ds["error"] = (("time", "channel"), np.asarray(info["error"])[keep] * R2D,
-                   {"units": "deg", "long_name": "tracking error, command - attitude"})
+    if getattr(ctrl, "tracks_reference", True):
+        ds["command"] = (("time", "channel"), np.asarray(info["command"])[keep] * R2D,
+                         {"units": "deg", "long_name": "attitude command"})
+        ds["error"] = (("time", "channel"), np.asarray(info["error"])[keep] * R2D,
+                       {"units": "deg", "long_name": "tracking error, command - attitude"})
     ds["deflection_command"] = (("time", "surface"), np.asarray(_u.deflection_command)[keep] * R2D,
                                 {"units": "deg", "long_name": "commanded deflection"})
+    if p.vehicle.propulsion is not None:
+        ds["throttle"] = (("time",), np.asarray(_u.throttle)[keep], {"units": "1", "long_name": "throttle command"})
     record_diagnostics(ds, info, keep, getattr(ctrl, "DIAGNOSTICS", {}))
     return SimulationResult(dataset=ds, status=status, t_fail=t_fail, scenario=scenario.name, controller=controller)
