@@ -153,7 +153,7 @@ def test_file_errors_name_the_field():
     d = _f16_dict()
     d["mass_properties"] = {"mass": {"value": 1.0, "unit": "kg"}, "Jxx": {"value": 1.0, "unit": "kg*m2"},
                             "Jyy": {"value": 1.0, "unit": "kg*m2"}, "Jzz": {"value": 1.0, "unit": "kg*m2"}}
-    with pytest.raises(InputError, match=r"mass_properties: give either"):
+    with pytest.raises(InputError, match=r"mass_properties: given by \[mass_properties\] and daveml.mass_properties"):
         vehicle_from_dict(d)
 
 
