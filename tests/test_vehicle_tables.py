@@ -271,3 +271,19 @@ def test_bad_mass_tables_are_refused(table_rlv, tmp_path, edit, words):
     with pytest.raises(InputError) as err:
         load_vehicle(_with_mass_tables(table_rlv, tmp_path, edit=edit))
     assert words in str(err.value) and "rlv_mass_0.5.toml" in str(err.value), str(err.value)
+
+
+def test_moments_are_moved_from_the_reference_point_to_the_cm(table_rlv, tmp_path):
+    """``moment_reference`` 1 m ahead of the CM and a lift-only table (CL = 1, wind axes,
+    alpha = 0): the lift ahead of the CM pitches the nose up by lift x 1 m."""
+    data = load_toml(table_rlv)
+    data["aerodynamic_tables"] = {"force_axes": "wind", "moment_reference": {"value": [1.0, 0.0, 0.0], "unit": "m"},
+                                  "CL": [{"value": 1.0, "unit": "1"}]}
+    path = tmp_path / "lift_ahead.toml"
+    path.write_text(dumps(data))
+    veh = load_vehicle(path)
+    qbar = 1.0e4
+    force, moment, alpha, _ = aerodynamics(veh.aero, jnp.asarray([100.0, 0.0, 0.0]), jnp.zeros(3), qbar, jnp.zeros(3))
+    lift = qbar * 4.17
+    np.testing.assert_allclose(force, [0.0, 0.0, -lift], atol=1e-9)
+    np.testing.assert_allclose(moment, [0.0, lift * 1.0, 0.0], atol=1e-9)
