@@ -30,8 +30,10 @@ def _linear_rlv_as_tables(path):
     alpha_bp = [-10.0, 40.0]  # deg
     de_bp = [-20.0, 0.0, 20.0]
 
-    def const(name, times, unit="1/rad"):
-        return {"value": a[name], "unit": unit, "times": times}
+    def const(name, times):  # the control derivatives per degree, the others per radian
+        if times in ("aileron", "elevator", "rudder"):
+            return {"value": a[name] * D2R, "unit": "1/deg", "times": times}
+        return {"value": a[name], "unit": "1/rad", "times": times}
 
     data["vehicle"]["name"] = "rlv_tables"
     data["aerodynamic_tables"] = {
