@@ -303,11 +303,12 @@ def perturbation_acceleration_B(t, p: PlantParams, out: FlightOutputs, deflectio
     return euler_rates_to_body(out.roll, out.pitch, extra)
 
 
-def state_is_valid(x: PlantState, out: FlightOutputs, ground_altitude=-jnp.inf):
+def state_is_valid(x: PlantState, out: FlightOutputs, ground_altitude=-jnp.inf, envelope=None):
     """Status code of a state: 0 valid, else the first reason it is not (see dynamics.validity,
     which gives the order and the bounds). ``ground_altitude`` (m): below it the run has
     hit the ground (the engine passes 0 m for runs that start at or above 0 m, else
-    ``-inf``)."""
+    ``-inf``). ``envelope``: the vehicle's aerodynamic envelope (``vehicle.model.Envelope``;
+    None: not checked)."""
     finite = jnp.all(jnp.array([jnp.all(jnp.isfinite(leaf)) for leaf in (
         x.position_I, x.velocity_I, x.q_BI, x.omega_BI_B, x.deflection)]))
     rate2 = la.dot(x.omega_BI_B, x.omega_BI_B)
@@ -316,7 +317,9 @@ def state_is_valid(x: PlantState, out: FlightOutputs, ground_altitude=-jnp.inf):
     ground = out.altitude < ground_altitude
     low = out.altitude < atm.ALTITUDE_MIN_M
     high = out.altitude > atm.ALTITUDE_MAX_M
-    code = jnp.where(high, int(Status.ABOVE_ATMOSPHERE), 0)
+    code = 0 if envelope is None else jnp.where(
+        envelope.outside(out.mach, out.alpha, out.beta), int(Status.OUTSIDE_ENVELOPE), 0)
+    code = jnp.where(high, int(Status.ABOVE_ATMOSPHERE), code)
     code = jnp.where(low, int(Status.BELOW_ATMOSPHERE), code)
     code = jnp.where(ground, int(Status.GROUND), code)
     code = jnp.where(diverged, int(Status.DIVERGED), code)

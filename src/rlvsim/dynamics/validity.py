@@ -14,7 +14,11 @@ are appended. Checked in this order (``rlvsim.dynamics.rigid_body.state_is_valid
   0 m, for a run that started at or above 0 m (a run that starts below sea level, down
   to the atmosphere model's -5 km, is not stopped at 0 m);
 * ``BELOW_ATMOSPHERE`` / ``ABOVE_ATMOSPHERE``: the altitude left the atmosphere model's
-  range (-5 km .. 1000 km) smoothly.
+  range (-5 km .. 1000 km) smoothly;
+* ``OUTSIDE_ENVELOPE``: the Mach number, angle of attack or sideslip left the envelope
+  of the vehicle's aerodynamic model (the vehicle file's ``[envelope]``: for the HL-20,
+  Mach 0..4 and its Mach-dependent angle-of-attack range, docs/hl20.md); vehicles without
+  an ``[envelope]`` are not checked.
 """
 
 from enum import IntEnum
@@ -32,6 +36,7 @@ class Status(IntEnum):
     ABOVE_ATMOSPHERE = 3
     DIVERGED = 4
     GROUND = 5
+    OUTSIDE_ENVELOPE = 6
 
     @property
     def description(self) -> str:
@@ -43,4 +48,6 @@ class Status(IntEnum):
             4: f"diverged: a body rate above {MAX_BODY_RATE_RAD_S:g} rad/s or a speed above "
                f"{MAX_SPEED_M_S / 1000:g} km/s",
             5: "hit the ground: altitude below 0 m",
+            6: "left the models' validity: Mach, angle of attack or sideslip outside the aerodynamic model's "
+               "envelope (the vehicle file's [envelope])",
         }[int(self)]

@@ -216,7 +216,7 @@ def step(loop: ClosedLoop, carry: LoopCarry) -> tuple[LoopCarry, Sample]:
     t = loop.t0 + carry.i * loop.spec.dt_sample
     meas, c_new, u, info, s_new = _measure_and_command(loop, carry, t)
     x_new = _substeps(loop.plant, loop.spec, t, carry.x, u)
-    code = state_is_valid(carry.x, meas, carry.ground)
+    code = state_is_valid(carry.x, meas, carry.ground, loop.plant.vehicle.envelope)
     newly = (carry.status == 0) & (code != 0)
     status = jnp.where(newly, code, carry.status)
     t_fail = jnp.where(newly, t, carry.t_fail)
@@ -232,7 +232,7 @@ def observe(loop: ClosedLoop, carry: LoopCarry) -> tuple[LoopCarry, Sample]:
     check, without integrating."""
     t = loop.t0 + carry.i * loop.spec.dt_sample
     meas, _, u, info, _ = _measure_and_command(loop, carry, t)
-    code = state_is_valid(carry.x, meas, carry.ground)
+    code = state_is_valid(carry.x, meas, carry.ground, loop.plant.vehicle.envelope)
     newly = (carry.status == 0) & (code != 0)
     carry = replace(carry, status=jnp.where(newly, code, carry.status), t_fail=jnp.where(newly, t, carry.t_fail))
     return carry, Sample(time=t, outputs=meas, plant_input=u, info=info, valid=carry.status == 0)

@@ -22,6 +22,8 @@ Aerodynamic model (coefficients per radian here, angles in radians):
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -29,10 +31,12 @@ from typing import Any
 import jax.numpy as jnp
 import numpy as np
 
-from rlvsim._pytree import pytree_dataclass
+from rlvsim._pytree import pytree_dataclass, static_field
 from pydantic import field_validator, model_validator
 
-from rlvsim.config import InputError, Q, Strict, _is_file, check_name, load_toml, shipped_path, show, validate
+from rlvsim.config import InputError, Q, QList, QVec, Strict, _is_file, check_name, load_toml, shipped_path, show, \
+    validate
+from rlvsim.vehicle.surface_mix import SurfaceSection, surface_mix
 from rlvsim.vehicle.tables import AeroTablesSection, MassTablesSection, PropulsionTablesSection
 
 AERO_COEFFICIENTS = {
@@ -140,6 +144,8 @@ class Vehicle:
     #: ``TablePropulsion`` (DAVE-ML) or ``TomlTablePropulsion`` driven by ``PlantInput.throttle``;
     #: None: no propulsion
     propulsion: Any = None
+    #: where the aerodynamic model is valid (``Envelope``; None: no bound but the plant's own)
+    envelope: Any = static_field(default=None)
 
 
 # ----------------------------------------------------------------------------- file schema
@@ -199,6 +205,85 @@ class DavemlSection(Strict):
     mass_properties: str | None = None
     #: constant inputs of the mass model, by variable name, in the file's own units
     mass_inputs: dict[str, float] = {}
+    #: constant inputs of the aerodynamic model that rlvsim does not fly (ground height,
+    #: landing gear, fixed flaps), by variable name, in the file's own units
+    aero_inputs: dict[str, float] = {}
+    #: the control allocation onto the aerodynamic model's own surfaces, by input name
+    #: (``rlvsim.vehicle.surface_mix``); absent: the model takes aileron, elevator, rudder
+    surfaces: dict[str, SurfaceSection] | None = None
+    #: the MRC relative to the centre of mass (body axes) when the mass properties are not
+    #: a DAVE-ML mass model (which gives its own CM - MRC); default 0
+    moment_reference: QVec("length", 3) = None
+
+
+class EnvelopeSection(Strict):
+    """Where the aerodynamic model is valid; leaving it ends a run with status
+    ``OUTSIDE_ENVELOPE`` (rlvsim.dynamics.validity). Each bound optional."""
+
+    mach: QVec("mach", 2, ge=0) = None
+    alpha: QVec("angle", 2, ge=-math.pi, le=math.pi) = None
+    beta: QVec("angle", 2, ge=-math.pi / 2, le=math.pi / 2) = None
+    #: a Mach-dependent upper angle of attack, piecewise linear (held beyond its ends)
+    alpha_max_mach: QList("mach") = None
+    alpha_max: QList("angle") = None
+
+    @model_validator(mode="after")
+    def _check(self):
+        for name in ("mach", "alpha", "beta"):
+            v = getattr(self, name)
+            if v is not None and not v[0] < v[1]:
+                raise ValueError(f"{name}: [lower, upper] with lower < upper, got {list(v)}")
+        if (self.alpha_max_mach is None) != (self.alpha_max is None):
+            raise ValueError("alpha_max, alpha_max_mach: give both (the upper angle of attack at those Mach numbers)"
+                             " or neither")
+        if self.alpha_max is not None:
+            if len(self.alpha_max) != len(self.alpha_max_mach):
+                raise ValueError(f"alpha_max: {len(self.alpha_max)} values for {len(self.alpha_max_mach)} Mach "
+                                 "numbers in alpha_max_mach; allowed: one per Mach number")
+            if any(b < a for a, b in zip(self.alpha_max_mach, self.alpha_max_mach[1:])):
+                raise ValueError("alpha_max_mach: must be non-decreasing")
+        if all(getattr(self, k) is None for k in ("mach", "alpha", "beta", "alpha_max")):
+            raise ValueError("no bound given; allowed: mach, alpha, beta, alpha_max with alpha_max_mach")
+        return self
+
+
+@dataclasses.dataclass(frozen=True)
+class Envelope:
+    """The aerodynamic model's envelope (SI, rad; static under ``jit``: hashable by value)."""
+
+    mach: tuple[float, float] = (-math.inf, math.inf)
+    alpha: tuple[float, float] = (-math.inf, math.inf)
+    beta: tuple[float, float] = (-math.inf, math.inf)
+    alpha_max_mach: tuple[float, ...] = ()
+    alpha_max: tuple[float, ...] = ()
+
+    def outside(self, mach, alpha, beta):
+        """True where (mach, alpha, beta) lies outside (traceable)."""
+        out = (mach < self.mach[0]) | (mach > self.mach[1]) | (alpha < self.alpha[0]) | (alpha > self.alpha[1])
+        out = out | (beta < self.beta[0]) | (beta > self.beta[1])
+        if self.alpha_max:
+            out = out | (alpha > jnp.interp(mach, jnp.asarray(self.alpha_max_mach), jnp.asarray(self.alpha_max)))
+        return out
+
+    def describe(self) -> str:
+        parts = []
+        if math.isfinite(self.mach[0]) or math.isfinite(self.mach[1]):
+            parts.append(f"Mach {self.mach[0]:g}..{self.mach[1]:g}")
+        for name, (lo, hi) in (("alpha", self.alpha), ("beta", self.beta)):
+            if math.isfinite(lo) or math.isfinite(hi):
+                parts.append(f"{name} {math.degrees(lo):g}..{math.degrees(hi):g} deg")
+        if self.alpha_max:
+            parts.append("alpha <= " + ", ".join(f"{math.degrees(a):g} deg at Mach {m:g}"
+                                                 for m, a in zip(self.alpha_max_mach, self.alpha_max)))
+        return "; ".join(parts)
+
+
+def envelope_from_section(e: EnvelopeSection) -> Envelope:
+    inf = (-math.inf, math.inf)
+    return Envelope(mach=tuple(e.mach) if e.mach is not None else inf,
+                    alpha=tuple(e.alpha) if e.alpha is not None else inf,
+                    beta=tuple(e.beta) if e.beta is not None else inf,
+                    alpha_max_mach=tuple(e.alpha_max_mach or ()), alpha_max=tuple(e.alpha_max or ()))
 
 
 class VehicleFile(Strict):
@@ -214,6 +299,7 @@ class VehicleFile(Strict):
     aerodynamic_tables: AeroTablesSection | None = None
     propulsion_tables: PropulsionTablesSection | None = None
     mass_tables: MassTablesSection | None = None
+    envelope: EnvelopeSection | None = None
 
     @model_validator(mode="after")
     def _sources(self):
@@ -229,6 +315,15 @@ class VehicleFile(Strict):
                              "[mass_tables])")
         if d.mass_inputs and d.mass_properties is None:
             raise ValueError("daveml.mass_inputs: only with daveml.mass_properties")
+        if d.aerodynamics is None:
+            for key in ("aero_inputs", "surfaces", "moment_reference"):
+                if key in d.model_fields_set:
+                    raise ValueError(f"daveml.{key}: only with daveml.aerodynamics")
+        if d.moment_reference is not None and d.mass_properties is not None:
+            raise ValueError("daveml.moment_reference: not with daveml.mass_properties (the mass model gives the "
+                             "centre of mass relative to the MRC)")
+        if d.surfaces is not None and not d.surfaces:
+            raise ValueError("daveml.surfaces: empty; allowed: one table per surface of the aerodynamic model")
         tables = "daveml.aerodynamics" if d.aerodynamics is not None else (
             "[aerodynamic_tables]" if self.aerodynamic_tables is not None else None)
         if d.aerodynamics is not None and self.aerodynamic_tables is not None:
@@ -291,7 +386,7 @@ def vehicle_from_file_model(f: VehicleFile, base_dir: Path | None = None, source
     from rlvsim.vehicle import tables
 
     d = f.daveml or DavemlSection()
-    cm_from_mrc = np.zeros(3)
+    cm_from_mrc = np.zeros(3) if d.moment_reference is None else -np.asarray(d.moment_reference, dtype=float)
     if d.mass_properties is not None:
         mp = dv.mass_properties(_daveml_path(d.mass_properties, base_dir, "mass_properties", source), d.mass_inputs)
         m = MassSection.model_construct(**{k: mp[k] for k in ("mass", "Jxx", "Jyy", "Jzz", "Jxz", "Jxy", "Jyz")})
@@ -308,7 +403,8 @@ def vehicle_from_file_model(f: VehicleFile, base_dir: Path | None = None, source
         raise InputError.at(source, "mass_properties (Jxx, Jyy, Jzz, Jxy, Jxz, Jyz)", problem)
     if d.aerodynamics is not None:
         aero = dv.table_aero(_daveml_path(d.aerodynamics, base_dir, "aerodynamics", source), f.geometry,
-                             cm_from_mrc, source)
+                             cm_from_mrc, source, mix=None if d.surfaces is None else surface_mix(d.surfaces),
+                             constants=d.aero_inputs)
     elif f.aerodynamic_tables is not None:
         aero = tables.toml_table_aero(f.aerodynamic_tables, f.geometry, f.aerodynamics.min_airspeed)
     else:
@@ -331,7 +427,8 @@ def vehicle_from_file_model(f: VehicleFile, base_dir: Path | None = None, source
             time_constant=jnp.array([a.time_constant for a in acts]),
         )
     return Vehicle(mass=MassProperties(mass=m.mass, inertia=jnp.asarray(J)), aero=aero,
-                   actuators=actuators, propulsion=propulsion)
+                   actuators=actuators, propulsion=propulsion,
+                   envelope=None if f.envelope is None else envelope_from_section(f.envelope))
 
 
 def _data_dir():
