@@ -3,7 +3,11 @@
 Run ``k`` of a campaign with seed ``s`` draws from its own generator,
 ``PCG64(SeedSequence(s, spawn_key=(k,)))``: one uniform number per draw, in the
 order of the campaign file (dispersions, then each fault's active flag, onset and
-effectiveness), each turned into its distribution by the inverse CDF. So a run's
+effectiveness, then one per uncertain variable of each DAVE-ML model the campaign
+disperses by its own ``<uncertainty>``), each turned into its distribution by the inverse
+CDF; a DAVE-ML model's columns together, by ``rlvsim.vehicle.daveml.uncertainty.variates``
+(the standard variates: uniforms for a ``uniformPDF``, standard normals correlated as the
+file's ``correlation`` elements for a ``normalPDF``). So a run's
 draws never depend on the chunk it is computed in, on the number of workers, on
 the order of the runs, or on how many runs the campaign has.
 """
@@ -46,8 +50,20 @@ def draws_si(campaign: Campaign, runs) -> np.ndarray:
     seed = campaign.spec.campaign.seed
     u = np.stack([uniforms(seed, r, n) for r in runs]) if runs.size else np.zeros((0, n))
     out = np.empty_like(u)
+    models: dict[str, list[int]] = {}
     for j, d in enumerate(campaign.draws):
+        if d.kind == "daveml":
+            models.setdefault(d.params["part"], []).append(j)
+            continue
         out[:, j] = _inverse_cdf(d.kind, d.params, d.probability, u[:, j])
+    if models:
+        from rlvsim.vehicle.daveml.uncertainty import variates
+
+        for part, cols in models.items():
+            model = campaign.draws[cols[0]].model
+            z = variates(model, u[:, cols])
+            for j in cols:
+                out[:, j] = z[campaign.draws[j].params["var"]]
     return out
 
 

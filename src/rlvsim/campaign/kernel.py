@@ -77,6 +77,17 @@ def apply_draws(campaign: Campaign, base: RunInputs, values):
         mode = d.spec.mode
         new = nominal * (1.0 + v) if mode == "relative" else nominal + v if mode == "offset" else v + 0.0 * nominal
         r = t.set(r, new)
+    daveml: dict[str, dict] = {}
+    for j, d in enumerate(campaign.draws):
+        if d.kind == "daveml":
+            daveml.setdefault(d.params["part"], {})[d.params["var"]] = values[j]
+    for part, pert in daveml.items():
+        v = r.plant.vehicle
+        if part == "aerodynamics":
+            v = replace(v, aero=replace(v.aero, perturbations=pert))
+        else:
+            v = replace(v, propulsion=replace(v.propulsion, perturbations=pert))
+        r = replace(r, plant=replace(r.plant, vehicle=v))
     if campaign.spec.fault:
         onset = [jnp.inf] * 3
         eff = [1.0] * 3
@@ -96,6 +107,9 @@ def apply_draws(campaign: Campaign, base: RunInputs, values):
     for j, d in enumerate(campaign.draws):
         if d.spec is not None:
             applied.append(jnp.asarray(TARGETS[d.spec.target].get(r), dtype=float))
+        elif d.kind == "daveml":  # the standard variate the model was evaluated with
+            obj = r.plant.vehicle.aero if d.params["part"] == "aerodynamics" else r.plant.vehicle.propulsion
+            applied.append(jnp.asarray(obj.perturbations[d.params["var"]], dtype=float))
         else:
             _, surface, part = d.name.split(".")
             k = SURFACES.index(surface)

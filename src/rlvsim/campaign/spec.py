@@ -159,19 +159,46 @@ class CriteriaSection(Strict):
     max_time_at_limit: Q("time", ge=0) = None
 
 
+#: the parts of a vehicle whose DAVE-ML model a campaign can disperse by its own <uncertainty>
+DAVEML_PARTS = ("aerodynamics", "propulsion")
+
+
+class DavemlUncertaintySection(Strict):
+    """Disperse the base vehicle's DAVE-ML models by their own ``<uncertainty>`` elements:
+    one draw per uncertain variable of each named model, distributed and correlated as
+    the file says (``rlvsim.vehicle.daveml.uncertainty``)."""
+
+    models: list[str]
+
+    @model_validator(mode="after")
+    def _models(self):
+        if not self.models:
+            raise ValueError(f"models: empty; allowed: one or more of {', '.join(DAVEML_PARTS)}")
+        for i, m in enumerate(self.models):
+            if m not in DAVEML_PARTS:
+                extra = (" (a DAVE-ML mass model is evaluated once, when the vehicle loads: its uncertainty is "
+                         "not dispersed per run)") if m == "mass_properties" else ""
+                raise ValueError(f"models[{i}]: {m!r} is not a part a campaign disperses{extra}; allowed: "
+                                 f"{', '.join(DAVEML_PARTS)}")
+        if len(set(self.models)) != len(self.models):
+            raise ValueError("models: a model is named twice")
+        return self
+
+
 class CampaignFile(Strict):
     campaign: CampaignInfo
     output: OutputSection = OutputSection()
     criteria: CriteriaSection = CriteriaSection()
     dispersion: list[DispersionSpec] = []
     fault: list[FaultSpec] = []
+    daveml_uncertainty: DavemlUncertaintySection | None = None
 
 
 class Draw:
     """One random number of a run: a dispersion's draw or a part of a fault."""
 
     def __init__(self, name: str, unit: str, factor: float, kind: str, params: dict, spec=None,
-                 probability: float = 1.0):
+                 probability: float = 1.0, model=None):
         self.name = name  # the column name in the store
         self.unit = unit  # the file's unit of the draw
         self.factor = factor  # file unit -> SI
@@ -179,6 +206,7 @@ class Draw:
         self.params = params  # in SI
         self.spec = spec  # the DispersionSpec (None for fault parts)
         self.probability = probability
+        self.model = model  # a DAVE-ML model's draw ("daveml"): the DavemlModel (params: part, varID, pdf)
 
 
 class Campaign:
@@ -257,6 +285,7 @@ class Campaign:
         self.draws: list[Draw] = []
         self._check_dispersions()
         self._check_faults()
+        self._check_daveml_uncertainty()
 
     # ------------------------------------------------------------------ checks
     def _check_dispersions(self):
@@ -358,6 +387,31 @@ class Campaign:
                 self.draws.append(Draw(f"fault.{f.surface}.effectiveness", f.effectiveness.unit, factor,
                                        f.effectiveness.distribution, si))
 
+    def _check_daveml_uncertainty(self):
+        """One draw per uncertain variable of each named DAVE-ML model, after every other
+        draw (so the draws of campaigns without the section are unchanged)."""
+        sec = self.spec.daveml_uncertainty
+        if sec is None:
+            return
+        for i, part in enumerate(sec.models):
+            field = f"daveml_uncertainty.models[{i}]"
+            model = daveml_model_of(self.scenario.vehicle, part)
+            if model is None:
+                raise InputError.at(self.source, field, f"the base vehicle {self.scenario.vehicle_name!r} has no "
+                                    f"DAVE-ML {part} model; allowed: a part the vehicle file takes from DAVE-ML "
+                                    "([daveml] aerodynamics, propulsion)")
+            if not model.uncertainties:
+                raise InputError.at(self.source, field, f"the {part} model {model.file} has no <uncertainty> "
+                                    "element; allowed: a model with one or more")
+            for var_id, unc in model.uncertainties.items():
+                self.draws.append(Draw(f"daveml.{part}.{var_id}", "1", 1.0, "daveml",
+                                       {"part": part, "var": var_id, "pdf": unc.pdf}, model=model))
+
+    @property
+    def daveml_parts(self) -> list[str]:
+        sec = self.spec.daveml_uncertainty
+        return [] if sec is None else list(sec.models)
+
     # ------------------------------------------------------------------ identity
     @property
     def name(self) -> str:
@@ -385,6 +439,15 @@ class Campaign:
         (workers, replay)."""
         return {"raw": self.raw, "base_dir": None if self.base_dir is None else str(self.base_dir),
                 "source": self.source, "runs": self.runs}
+
+
+def daveml_model_of(vehicle, part: str):
+    """The ``DavemlModel`` of a vehicle's ``part`` (aerodynamics, propulsion), or None where
+    that part is not a DAVE-ML model."""
+    from rlvsim.vehicle.daveml_vehicle import TablePropulsion, TableAero
+
+    obj = vehicle.aero if part == "aerodynamics" else vehicle.propulsion
+    return obj.function.model if isinstance(obj, (TableAero, TablePropulsion)) else None
 
 
 def campaign_from_dict(data: dict, base_dir: Path | None = None, source: str = "campaign",

@@ -558,6 +558,8 @@ def _write_new_store(tmp: Path, path: Path, campaign: Campaign, chunk_size: int)
     for d in campaign.draws:
         if d.spec is not None:
             param_units.append(SI_NAMES[TARGETS[d.spec.target].dimension])
+        elif d.kind == "daveml":
+            param_units.append("1")
         else:
             param_units.append({"active": "1", "onset": "s", "effectiveness": "1"}[d.name.split(".")[-1]])
     coords = {

@@ -277,14 +277,16 @@ class TableAero:
 
 @pytree_dataclass
 class TablePropulsion:
-    """Propulsion of a DAVE-ML model: throttle 0..1 -> power input 0..100 %."""
+    """Propulsion of a DAVE-ML model: throttle 0..1 -> power input 0..100 %. ``perturbations``:
+    standard variates of the model's ``<uncertainty>`` (varID -> value; None: nominal)."""
 
     function: DavemlFunction = static_field()
+    perturbations: Any = None
 
     def loads(self, throttle, altitude, mach):
         """Body force (N) and moment (N m) at ``throttle`` (0..1), altitude (m), Mach."""
         f = self.function
-        out = f({"power": 100.0 * throttle, "altitude": altitude / FT, "mach": mach})
+        out = f({"power": 100.0 * throttle, "altitude": altitude / FT, "mach": mach}, self.perturbations)
         force = jnp.stack([f.out(out, k) for k in ("FX", "FY", "FZ")]) * LBF
         moment = jnp.stack([f.out(out, k) for k in ("L", "M", "N")]) * (LBF * FT)
         return force, moment
