@@ -38,7 +38,8 @@ def f16_trim():
 #: ``pytest -m "not slow"`` leaves them out for a quick loop; CI runs everything.
 SLOW_FILES = {"test_benchmarks.py", "test_campaign.py", "test_campaign_store.py", "test_nesc_f16.py",
               "test_nesc_verification.py", "test_mechanisms.py", "test_paper_cases.py", "test_baselines.py",
-              "test_trim.py", "test_trim_f16.py", "test_cli.py"}
+              "test_trim.py", "test_trim_f16.py", "test_cli.py", "test_hl20_flight.py",
+              "test_campaign_daveml.py"}
 
 
 def pytest_collection_modifyitems(config, items):

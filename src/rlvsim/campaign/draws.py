@@ -61,9 +61,10 @@ def draws_si(campaign: Campaign, runs) -> np.ndarray:
 
         for part, cols in models.items():
             model = campaign.draws[cols[0]].model
-            z = variates(model, u[:, cols])
-            for j in cols:
-                out[:, j] = z[campaign.draws[j].params["var"]]
+            for i in range(len(runs)):  # run by run: a run's numbers never depend on its batch
+                z = variates(model, u[i:i + 1, cols])
+                for j in cols:
+                    out[i, j] = z[campaign.draws[j].params["var"]][0]
     return out
 
 
