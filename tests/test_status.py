@@ -114,5 +114,24 @@ def test_state_is_valid_order_and_bounds():
 def test_status_codes_are_stable():
     assert [(s.name, int(s)) for s in Status] == [
         ("COMPLETED", 0), ("NONFINITE_STATE", 1), ("BELOW_ATMOSPHERE", 2), ("ABOVE_ATMOSPHERE", 3),
-        ("DIVERGED", 4), ("GROUND", 5)]
+        ("DIVERGED", 4), ("GROUND", 5), ("OUTSIDE_ENVELOPE", 6)]
     assert all(s.description for s in Status)
+
+
+def test_leaving_the_aerodynamic_envelope_stops_the_run():
+    """The NESC sphere falls and speeds up; with an envelope whose Mach bound it passes
+    during the run, the run stops there with OUTSIDE_ENVELOPE (the check the HL-20's
+    [envelope] gets, docs/hl20.md); without one it completes."""
+    from rlvsim.vehicle.model import Envelope
+
+    sc = _nesc6()
+    full = simulate_open_loop(sc).dataset
+    mach = np.asarray(full.mach)
+    assert mach[-1] > mach[0] + 0.01  # it speeds up: the bound below is crossed once
+    bound = float(mach[0] + 0.5 * (mach[-1] - mach[0]))
+    t_cross = float(full.time[np.argmax(mach > bound)])
+    p = sc.plant_params()
+    p = replace(p, vehicle=replace(p.vehicle, envelope=Envelope(mach=(0.0, bound))))
+    status, t_fail = _run(sc, p=p)
+    assert status == Status.OUTSIDE_ENVELOPE
+    assert t_cross - 0.11 <= t_fail <= t_cross + 1e-9
