@@ -181,9 +181,11 @@ chord = { value = 80.0, unit = "ft" }
 # channel trailing edge down positive: a pitch command moves both elevons alike, a roll
 # command moves them in opposition (docs/winged_cone.md, "Control allocation").
 [control_allocation]
+surface_limit = { value = 20.0, unit = "deg" }
+
+[control_allocation.surfaces]
 left_elevon = { aileron = { value = -1.0, unit = "1" }, elevator = { value = -1.0, unit = "1" } }
 right_elevon = { aileron = { value = 1.0, unit = "1" }, elevator = { value = -1.0, unit = "1" } }
-surface_limit = { value = 20.0, unit = "deg" }
 
 # 20 deg, 200 deg/s, no lag: the limits of the transcriptions' simulations
 [actuators.aileron]

@@ -129,6 +129,14 @@ def test_envelope_status_comes_after_the_others():
     assert code(replace(inside, mach=jnp.asarray(24.5))) == Status.OUTSIDE_AERO_ENVELOPE
     assert code(outside, None) == Status.COMPLETED
     assert code(replace(outside, altitude=jnp.asarray(2e6))) == Status.ABOVE_ATMOSPHERE
+    # the sideslip range and a Mach-dependent upper alpha (0.3 rad at Mach 5 to 0.1 at 15:
+    # 0.2 rad at Mach 10, where the fixed range alone would allow 0.5)
+    env2 = AeroEnvelope(mach=jnp.array([0.0, 24.0]), alpha=jnp.array([0.0, 0.5]), beta=jnp.array([-0.1, 0.1]),
+                        alpha_max_mach=jnp.array([5.0, 15.0]), alpha_max=jnp.array([0.3, 0.1]))
+    assert code(replace(inside, alpha=jnp.asarray(0.19)), env2) == Status.COMPLETED
+    assert code(replace(inside, alpha=jnp.asarray(0.21)), env2) == Status.OUTSIDE_AERO_ENVELOPE
+    assert code(replace(inside, beta=jnp.asarray(0.11)), env2) == Status.OUTSIDE_AERO_ENVELOPE
+    assert code(replace(inside, beta=jnp.asarray(-0.09)), env2) == Status.COMPLETED
 
 
 def test_status_codes_are_stable():
@@ -136,3 +144,23 @@ def test_status_codes_are_stable():
         ("COMPLETED", 0), ("NONFINITE_STATE", 1), ("BELOW_ATMOSPHERE", 2), ("ABOVE_ATMOSPHERE", 3),
         ("DIVERGED", 4), ("GROUND", 5), ("OUTSIDE_AERO_ENVELOPE", 6)]
     assert all(s.description for s in Status)
+
+
+def test_leaving_the_aerodynamic_envelope_stops_the_run():
+    """The NESC sphere falls and speeds up; with an envelope whose Mach bound it passes
+    during the run, the run stops there with OUTSIDE_AERO_ENVELOPE (the check the HL-20's
+    and the winged cone's [aerodynamic_envelope] get); without one it completes."""
+    from rlvsim.vehicle.model import AeroEnvelope
+
+    sc = _nesc6()
+    full = simulate_open_loop(sc).dataset
+    mach = np.asarray(full.mach)
+    assert mach[-1] > mach[0] + 0.01  # it speeds up: the bound below is crossed once
+    bound = float(mach[0] + 0.5 * (mach[-1] - mach[0]))
+    t_cross = float(full.time[np.argmax(mach > bound)])
+    p = sc.plant_params()
+    p = replace(p, vehicle=replace(p.vehicle, envelope=AeroEnvelope(
+        mach=jnp.array([0.0, bound]), alpha=jnp.array([-jnp.inf, jnp.inf]))))
+    status, t_fail = _run(sc, p=p)
+    assert status == Status.OUTSIDE_AERO_ENVELOPE
+    assert t_cross - 0.11 <= t_fail <= t_cross + 1e-9

@@ -346,7 +346,7 @@ def _wc_data():
 
 def test_refuses_a_singular_allocation(tmp_path):
     data = _wc_data()
-    data["control_allocation"]["right_elevon"]["aileron"] = {"value": -1.0, "unit": "1"}
+    data["control_allocation"]["surfaces"]["right_elevon"]["aileron"] = {"value": -1.0, "unit": "1"}
     with pytest.raises(InputError, match="not independent"):
         vehicle_from_dict(data, source="bad.toml")
 
@@ -355,6 +355,14 @@ def test_refuses_elevon_tables_without_allocation():
     data = _wc_data()
     del data["control_allocation"]
     with pytest.raises(InputError, match="only a \\[control_allocation\\] defines"):
+        vehicle_from_dict(data, source="bad.toml")
+    data = _wc_data()
+    del data["control_allocation"]["surfaces"]["right_elevon"]
+    with pytest.raises(InputError, match="read right_elevon, which only a \\[control_allocation\\] defines"):
+        vehicle_from_dict(data, source="bad.toml")
+    data = _wc_data()
+    data["control_allocation"]["surfaces"]["canard"] = {"elevator": {"value": 1.0, "unit": "1"}}
+    with pytest.raises(InputError, match="canard: not read by \\[aerodynamic_tables\\]; allowed: left_elevon"):
         vehicle_from_dict(data, source="bad.toml")
 
 
@@ -377,7 +385,7 @@ def test_refuses_a_reversed_envelope_and_an_unknown_breakpoint_input():
 
 def test_allocation_gains_need_units(tmp_path):
     data = _wc_data()
-    data["control_allocation"]["left_elevon"]["aileron"] = -1.0
+    data["control_allocation"]["surfaces"]["left_elevon"]["aileron"] = -1.0
     with pytest.raises(InputError, match="left_elevon.aileron"):
         vehicle_from_dict(data, source="bad.toml")
     (tmp_path / "v.toml").write_text(dumps(_wc_data()))

@@ -329,9 +329,7 @@ def state_is_valid(x: PlantState, out: FlightOutputs, ground_altitude=-jnp.inf, 
     high = out.altitude > atm.ALTITUDE_MAX_M
     code = jnp.asarray(0)
     if envelope is not None:
-        outside = ((out.mach < envelope.mach[0]) | (out.mach > envelope.mach[1])
-                   | (out.alpha < envelope.alpha[0]) | (out.alpha > envelope.alpha[1]))
-        code = jnp.where(outside, int(Status.OUTSIDE_AERO_ENVELOPE), code)
+        code = jnp.where(envelope.outside(out.mach, out.alpha, out.beta), int(Status.OUTSIDE_AERO_ENVELOPE), code)
     code = jnp.where(high, int(Status.ABOVE_ATMOSPHERE), code)
     code = jnp.where(low, int(Status.BELOW_ATMOSPHERE), code)
     code = jnp.where(ground, int(Status.GROUND), code)

@@ -15,10 +15,12 @@ are appended. Checked in this order (``rlvsim.dynamics.rigid_body.state_is_valid
   to the atmosphere model's -5 km, is not stopped at 0 m);
 * ``BELOW_ATMOSPHERE`` / ``ABOVE_ATMOSPHERE``: the altitude left the atmosphere model's
   range (-5 km .. 1000 km) smoothly;
-* ``OUTSIDE_AERO_ENVELOPE``: the Mach number or the angle of attack left the range in
-  which the vehicle's aerodynamic model is valid (``[aerodynamic_envelope]`` of the vehicle
-  file; vehicles that state none never get it). The model would still evaluate (tables hold
-  their end values), but what it says there is not the vehicle's.
+* ``OUTSIDE_AERO_ENVELOPE``: the Mach number, the angle of attack or the sideslip left the
+  range in which the vehicle's aerodynamic model is valid (``[aerodynamic_envelope]`` of the
+  vehicle file: the winged cone's Mach 0..24 and alpha 0..12 deg, the HL-20's Mach 0..4
+  and its Mach-dependent angle-of-attack range; vehicles that state none never get it).
+  The model would still evaluate (tables hold their end values), but what it says there
+  is not the vehicle's.
 """
 
 from enum import IntEnum
@@ -48,5 +50,6 @@ class Status(IntEnum):
             4: f"diverged: a body rate above {MAX_BODY_RATE_RAD_S:g} rad/s or a speed above "
                f"{MAX_SPEED_M_S / 1000:g} km/s",
             5: "hit the ground: altitude below 0 m",
-            6: "left the models' validity: Mach number or angle of attack outside the aerodynamic model's envelope",
+            6: "left the models' validity: Mach number, angle of attack or sideslip outside the aerodynamic "
+               "model's envelope (the vehicle file's [aerodynamic_envelope])",
         }[int(self)]

@@ -22,6 +22,8 @@ Aerodynamic model (coefficients per radian here, angles in radians):
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -29,10 +31,11 @@ from typing import Any
 import jax.numpy as jnp
 import numpy as np
 
-from rlvsim._pytree import pytree_dataclass
+from rlvsim._pytree import pytree_dataclass, static_field
 from pydantic import field_validator, model_validator
 
-from rlvsim.config import InputError, Q, QVec, Strict, _is_file, check_name, load_toml, shipped_path, show, validate
+from rlvsim.config import InputError, Q, QList, QVec, Strict, _is_file, check_name, load_toml, shipped_path, show, \
+    validate
 from rlvsim.vehicle import allocation, tables
 from rlvsim.vehicle.allocation import ControlAllocationSection
 from rlvsim.vehicle.tables import AeroTablesSection, MassTablesSection, PropulsionTablesSection
@@ -134,12 +137,36 @@ class ActuatorModel:
 
 @pytree_dataclass
 class AeroEnvelope:
-    """Where the vehicle's aerodynamic model is valid (SI): Mach and angle of attack (rad)
-    ranges, inclusive. A run that leaves it ends with ``Status.OUTSIDE_AERO_ENVELOPE``
-    (``dynamics.rigid_body.state_is_valid``)."""
+    """Where the vehicle's aerodynamic model is valid (SI): Mach, angle of attack and
+    sideslip (rad) ranges, inclusive (``-inf``/``inf``: unbounded), and optionally an upper
+    angle of attack that depends on Mach, piecewise linear in ``alpha_max_mach`` and held
+    beyond its ends (empty arrays: none). A run that leaves it ends with
+    ``Status.OUTSIDE_AERO_ENVELOPE`` (``dynamics.rigid_body.state_is_valid``)."""
 
     mach: jnp.ndarray  # (2,) low, high
     alpha: jnp.ndarray  # (2,) rad
+    beta: jnp.ndarray = dataclasses.field(default_factory=lambda: jnp.array([-jnp.inf, jnp.inf]))  # (2,) rad
+    alpha_max_mach: jnp.ndarray = dataclasses.field(default_factory=lambda: jnp.zeros(0))  # (n,)
+    alpha_max: jnp.ndarray = dataclasses.field(default_factory=lambda: jnp.zeros(0))  # (n,) rad
+
+    def outside(self, mach, alpha, beta):
+        """True where (mach, alpha, beta) lies outside (traceable)."""
+        out = ((mach < self.mach[0]) | (mach > self.mach[1]) | (alpha < self.alpha[0]) | (alpha > self.alpha[1])
+               | (beta < self.beta[0]) | (beta > self.beta[1]))
+        if jnp.shape(self.alpha_max)[0]:
+            out = out | (alpha > jnp.interp(mach, self.alpha_max_mach, self.alpha_max))
+        return out
+
+    def describe(self) -> str:
+        """The envelope in words (degrees)."""
+        parts = [f"Mach {float(self.mach[0]):g}..{float(self.mach[1]):g}"]
+        for name, (lo, hi) in (("alpha", self.alpha), ("beta", self.beta)):
+            if math.isfinite(lo) or math.isfinite(hi):
+                parts.append(f"{name} {math.degrees(lo):g}..{math.degrees(hi):g} deg")
+        if jnp.shape(self.alpha_max)[0]:
+            parts.append("alpha <= " + ", ".join(f"{math.degrees(a):g} deg at Mach {float(m):g}"
+                                                 for m, a in zip(self.alpha_max_mach, self.alpha_max)))
+        return "; ".join(parts)
 
 
 @pytree_dataclass
@@ -213,21 +240,49 @@ class DavemlSection(Strict):
     mass_properties: str | None = None
     #: constant inputs of the mass model, by variable name, in the file's own units
     mass_inputs: dict[str, float] = {}
+    #: constant inputs of the aerodynamic model that rlvsim does not fly (ground height,
+    #: landing gear, fixed flaps), by variable name, in the file's own units
+    aero_inputs: dict[str, float] = {}
+    #: the MRC relative to the centre of mass (body axes) when the mass properties are not
+    #: a DAVE-ML mass model (which gives its own CM - MRC); default 0
+    moment_reference: QVec("length", 3) = None
 
 
 class EnvelopeSection(Strict):
-    """``[aerodynamic_envelope]``: the ranges in which the aerodynamic model is valid."""
+    """``[aerodynamic_envelope]``: the ranges in which the aerodynamic model is valid;
+    ``beta`` and the Mach-dependent upper angle of attack (``alpha_max`` at
+    ``alpha_max_mach``, piecewise linear, held beyond its ends) optional."""
 
     mach: QVec("mach", 2, ge=0)
-    alpha: QVec("angle", 2)
+    alpha: QVec("angle", 2, ge=-math.pi, le=math.pi)
+    beta: QVec("angle", 2, ge=-math.pi / 2, le=math.pi / 2) = None
+    alpha_max_mach: QList("mach") = None
+    alpha_max: QList("angle") = None
 
     @model_validator(mode="after")
     def _ordered(self):
-        for name in ("mach", "alpha"):
-            lo, hi = getattr(self, name)
-            if not lo < hi:
-                raise ValueError(f"{name}: the low end must be below the high end, got {lo:g} .. {hi:g} (SI)")
+        for name in ("mach", "alpha", "beta"):
+            v = getattr(self, name)
+            if v is not None and not v[0] < v[1]:
+                raise ValueError(f"{name}: the low end must be below the high end, got {v[0]:g} .. {v[1]:g} (SI)")
+        if (self.alpha_max_mach is None) != (self.alpha_max is None):
+            raise ValueError("alpha_max, alpha_max_mach: give both (the upper angle of attack at those Mach numbers)"
+                             " or neither")
+        if self.alpha_max is not None:
+            if len(self.alpha_max) != len(self.alpha_max_mach) or not self.alpha_max:
+                raise ValueError(f"alpha_max: {len(self.alpha_max)} values for {len(self.alpha_max_mach)} Mach "
+                                 "numbers in alpha_max_mach; allowed: one per Mach number, at least one")
+            if any(b < a for a, b in zip(self.alpha_max_mach, self.alpha_max_mach[1:])):
+                raise ValueError("alpha_max_mach: must be non-decreasing")
         return self
+
+
+def envelope_from_section(e: EnvelopeSection) -> AeroEnvelope:
+    """The ``AeroEnvelope`` of a validated ``[aerodynamic_envelope]``."""
+    return AeroEnvelope(mach=jnp.asarray(e.mach, dtype=float), alpha=jnp.asarray(e.alpha, dtype=float),
+                        beta=jnp.array([-jnp.inf, jnp.inf]) if e.beta is None else jnp.asarray(e.beta, dtype=float),
+                        alpha_max_mach=jnp.asarray(e.alpha_max_mach or [], dtype=float),
+                        alpha_max=jnp.asarray(e.alpha_max or [], dtype=float))
 
 
 class VehicleFile(Strict):
@@ -249,17 +304,25 @@ class VehicleFile(Strict):
 
     @model_validator(mode="after")
     def _allocation(self):
-        if self.control_allocation is not None:
-            for field, text in allocation.problems(self.control_allocation):
-                raise ValueError(f"control_allocation{'.' + field if field else ''}: {text}")
-            if self.aerodynamic_tables is None:
-                raise ValueError("control_allocation: only with [aerodynamic_tables] (the tables read the "
-                                 "surfaces left_elevon, right_elevon)")
         if self.aerodynamic_tables is not None:
-            wanted = sorted(tables.used_inputs(self.aerodynamic_tables) & set(tables.ALLOCATED_AXES))
-            if wanted and self.control_allocation is None:
+            have = set() if self.control_allocation is None else set(self.control_allocation.surfaces)
+            wanted = sorted(tables.used_inputs(self.aerodynamic_tables) & set(tables.ALLOCATED_AXES) - have)
+            if wanted:
                 raise ValueError(f"aerodynamic_tables: read {', '.join(wanted)}, which only a [control_allocation] "
                                  "defines (how the surfaces move with aileron, elevator, rudder)")
+        if self.control_allocation is not None:
+            reads_own = self.daveml is not None and self.daveml.aerodynamics is not None
+            for field, text in allocation.problems(self.control_allocation, every_channel=reads_own):
+                raise ValueError(f"control_allocation{'.' + field if field else ''}: {text}")
+            model = self.daveml.aerodynamics if self.daveml is not None else None
+            if self.aerodynamic_tables is None and model is None:
+                raise ValueError("control_allocation: only with an aerodynamic model that reads surfaces: "
+                                 "[aerodynamic_tables] (left_elevon, right_elevon) or daveml.aerodynamics (its own)")
+            if self.aerodynamic_tables is not None:
+                other = sorted(set(self.control_allocation.surfaces) - set(tables.ALLOCATED_AXES))
+                if other:
+                    raise ValueError(f"control_allocation.surfaces: {', '.join(other)}: not read by "
+                                     f"[aerodynamic_tables]; allowed: {', '.join(tables.ALLOCATED_AXES)}")
         return self
 
     @model_validator(mode="after")
@@ -276,6 +339,13 @@ class VehicleFile(Strict):
                              "[mass_tables])")
         if d.mass_inputs and d.mass_properties is None:
             raise ValueError("daveml.mass_inputs: only with daveml.mass_properties")
+        if d.aerodynamics is None:
+            for key in ("aero_inputs", "moment_reference"):
+                if key in d.model_fields_set:
+                    raise ValueError(f"daveml.{key}: only with daveml.aerodynamics")
+        if d.moment_reference is not None and d.mass_properties is not None:
+            raise ValueError("daveml.moment_reference: not with daveml.mass_properties (the mass model gives the "
+                             "centre of mass relative to the MRC)")
         tables = "daveml.aerodynamics" if d.aerodynamics is not None else (
             "[aerodynamic_tables]" if self.aerodynamic_tables is not None else None)
         if d.aerodynamics is not None and self.aerodynamic_tables is not None:
@@ -337,7 +407,7 @@ def vehicle_from_file_model(f: VehicleFile, base_dir: Path | None = None, source
     from rlvsim.vehicle import daveml_vehicle as dv
 
     d = f.daveml or DavemlSection()
-    cm_from_mrc = np.zeros(3)
+    cm_from_mrc = np.zeros(3) if d.moment_reference is None else -np.asarray(d.moment_reference, dtype=float)
     if d.mass_properties is not None:
         mp = dv.mass_properties(_daveml_path(d.mass_properties, base_dir, "mass_properties", source), d.mass_inputs)
         m = MassSection.model_construct(**{k: mp[k] for k in ("mass", "Jxx", "Jyy", "Jzz", "Jxz", "Jxy", "Jyz")})
@@ -352,11 +422,11 @@ def vehicle_from_file_model(f: VehicleFile, base_dir: Path | None = None, source
     problem = inertia_problem(J)
     if problem is not None:
         raise InputError.at(source, "mass_properties (Jxx, Jyy, Jzz, Jxy, Jxz, Jyz)", problem)
+    alloc = None if f.control_allocation is None else allocation.allocation_from_section(f.control_allocation)
     if d.aerodynamics is not None:
         aero = dv.table_aero(_daveml_path(d.aerodynamics, base_dir, "aerodynamics", source), f.geometry,
-                             cm_from_mrc, source)
+                             cm_from_mrc, source, allocation=alloc, constants=d.aero_inputs)
     elif f.aerodynamic_tables is not None:
-        alloc = None if f.control_allocation is None else allocation.allocation_from_section(f.control_allocation)
         aero = tables.toml_table_aero(f.aerodynamic_tables, f.geometry, f.aerodynamics.min_airspeed, alloc)
     else:
         aero_fields = f.aerodynamics.model_dump()
@@ -377,10 +447,7 @@ def vehicle_from_file_model(f: VehicleFile, base_dir: Path | None = None, source
             rate_limit=jnp.array([a.rate_limit for a in acts]),
             time_constant=jnp.array([a.time_constant for a in acts]),
         )
-    envelope = None
-    if f.aerodynamic_envelope is not None:
-        envelope = AeroEnvelope(mach=jnp.asarray(f.aerodynamic_envelope.mach, dtype=float),
-                                alpha=jnp.asarray(f.aerodynamic_envelope.alpha, dtype=float))
+    envelope = None if f.aerodynamic_envelope is None else envelope_from_section(f.aerodynamic_envelope)
     return Vehicle(mass=MassProperties(mass=m.mass, inertia=jnp.asarray(J)), aero=aero,
                    actuators=actuators, propulsion=propulsion, envelope=envelope)
 
