@@ -18,6 +18,7 @@ from typer.testing import CliRunner
 from rlvsim.cli import app
 from rlvsim.config import InputError
 from rlvsim.vehicle.daveml import (
+    Axis,
     Simplices,
     UngriddedTable,
     check_shot,
@@ -27,6 +28,7 @@ from rlvsim.vehicle.daveml import (
     shipped_daveml,
     variates,
 )
+from rlvsim.vehicle.daveml.interp import lookup, lookup_stacked
 
 from test_daveml import MATH, dml  # the synthetic files' header, shared
 
@@ -114,6 +116,39 @@ def test_hl20_inline_table_is_live():
     broken = loads_daveml(text.replace(old, old.replace(b"-0.73425E-01", b"-0.63425E-01")), "hl20_broken.dml")
     result = check_shot(broken, "Nominal")
     assert {c.name for c in result.outputs if not c.ok} == {"totalCoefficientOfLift"}
+
+
+def test_hl20_tables_on_shared_axes_are_looked_up_as_stacks():
+    """The HL-20's 241 functions lie on few sets of (inputs, axes): they are looked up as
+    stacks, one gather per corner for all the tables of a set. The traced program is
+    then about a tenth of the table-by-table one (which took minutes to compile inside
+    the closed loop), and its values are the table-by-table ones at random points."""
+    m = hl20()
+    stacks = {id(st): st for st in m._stack_of.values()}
+    assert len(stacks) == 10 and len(m._stack_of) == 240
+    inputs = {k: 0.1 for k in m.inputs}
+    n_stacked = len(jax.make_jaxpr(lambda i: m.evaluate(i))(inputs).jaxpr.eqns)
+    alone = loads_daveml(shipped_daveml("HL20_aero").read_bytes(), "hl20_alone.dml")
+    object.__setattr__(alone, "_stack_of", {})  # every table on its own
+    n_alone = len(jax.make_jaxpr(lambda i: alone.evaluate(i))(inputs).jaxpr.eqns)
+    assert n_stacked < 0.15 * n_alone, (n_stacked, n_alone)
+    rng = np.random.default_rng(5)
+    pts = {k: jnp.asarray(rng.uniform(-5.0, 25.0, 64)) for k in m.inputs}
+    pts[m.var_id("mach")] = jnp.asarray(rng.uniform(0.2, 4.2, 64))
+    got, want = m.evaluate(pts, variables="all"), alone.evaluate(pts, variables="all")
+    for k in want:
+        np.testing.assert_allclose(np.asarray(got[k]), np.asarray(want[k]), rtol=1e-13, atol=1e-15, err_msg=k)
+
+
+def test_stacked_lookup_is_the_lookup_of_each_table():
+    axes = (Axis((0.0, 1.0, 3.0), extrapolate="both"), Axis((-1.0, 2.0), lower=-0.5, interpolate="discrete"))
+    rng = np.random.default_rng(1)
+    data = rng.normal(size=(4, 3, 2))
+    xs = [jnp.asarray(rng.uniform(-1.0, 4.0, 7)), jnp.asarray(rng.uniform(-2.0, 3.0, 7))]
+    got = lookup_stacked(data, axes, xs)
+    assert got.shape == (4, 7)
+    for k in range(4):
+        np.testing.assert_array_equal(np.asarray(got[k]), np.asarray(lookup(data[k], axes, xs)))
 
 
 # ---------------------------------------------------------------- gridded tables, older form

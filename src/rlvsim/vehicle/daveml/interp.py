@@ -80,7 +80,21 @@ def lookup(data: np.ndarray, axes: tuple[Axis, ...], xs):
     """Value of the table ``data`` (shape = breakpoint counts, last index fastest in the
     file) at inputs ``xs`` (one array per axis, broadcast together)."""
     data = np.asarray(data, dtype=float)
-    if data.ndim != len(axes) or len(xs) != len(axes):
+    if data.ndim != len(axes):
+        raise ValueError("table, axes and inputs disagree in dimension")
+    return lookup_stacked(data[None], axes, xs)[0]
+
+
+def lookup_stacked(data: np.ndarray, axes: tuple[Axis, ...], xs):
+    """Values of ``k`` tables on the same axes, stacked along the first dimension of
+    ``data`` (``(k, n_1, ..., n_d)``), at inputs ``xs``: shape ``(k,) + broadcast shape``.
+
+    The segments and weights are found once for all ``k`` tables and each of the 2^d
+    corners is one gather over the stack, so a model with many tables on the same inputs
+    (the HL-20's 241 functions on a dozen sets of axes) traces to a program whose size
+    grows with the sets of axes, not with the tables."""
+    data = np.asarray(data, dtype=float)
+    if data.ndim != len(axes) + 1 or len(xs) != len(axes):
         raise ValueError("table, axes and inputs disagree in dimension")
     shape = jnp.broadcast_shapes(*(jnp.shape(x) for x in xs))
     xs = [jnp.broadcast_to(jnp.asarray(x, dtype=float), shape) for x in xs]
@@ -95,14 +109,14 @@ def lookup(data: np.ndarray, axes: tuple[Axis, ...], xs):
             idx.append(i)
             wts.append(w)
     table = jnp.asarray(data)
-    total = jnp.zeros(shape)
+    total = jnp.zeros((data.shape[0],) + tuple(shape))
     choices = [(0,) if w is None else (0, 1) for w in wts]
     for corner in itertools.product(*choices):
         weight = 1.0
         for c, w in zip(corner, wts):
             if w is not None:
                 weight = weight * (w if c else 1.0 - w)
-        total = total + weight * table[tuple(i + c for i, c in zip(idx, corner))]
+        total = total + weight * table[(slice(None),) + tuple(i + c for i, c in zip(idx, corner))]
     return total
 
 

@@ -24,7 +24,7 @@ import numpy as np
 from rlvsim.config import InputError
 from rlvsim.vehicle.daveml import mathml
 from rlvsim.vehicle.daveml._xml import DAVEML_NS, MATHML_NS, Context, local_name, namespace, parse_bytes, read_source, text_of
-from rlvsim.vehicle.daveml.interp import EXTRAPOLATE, INTERPOLATE, Axis, Simplices, lookup
+from rlvsim.vehicle.daveml.interp import EXTRAPOLATE, INTERPOLATE, Axis, Simplices, lookup, lookup_stacked
 
 # ---------------------------------------------------------------- the model's parts
 
@@ -798,6 +798,35 @@ def _parse_header(ctx: Context, el) -> Header:
 # ---------------------------------------------------------------- the model
 
 
+@dataclass(frozen=True, eq=False)
+class _Stack:
+    """Gridded functions on the same inputs and axes, looked up together
+    (``interp.lookup_stacked``): ``members`` (their outputs' varIDs), ``inputs`` (the
+    varIDs of their independent variables), ``axes`` and ``data`` (members, *shape)."""
+
+    members: tuple[str, ...]
+    inputs: tuple[str, ...]
+    axes: tuple[Axis, ...]
+    data: np.ndarray
+
+
+def _stacks(functions, breakpoints) -> dict:
+    """varID -> its ``_Stack`` for every gridded function that shares its inputs and axes
+    (breakpoints, limits, extrapolation, interpolation) with another one."""
+    groups: dict = {}
+    for f in functions:
+        if isinstance(f.table, GriddedTable):
+            key = (tuple(iv.var_id for iv in f.independents), f.axes(breakpoints))
+            groups.setdefault(key, []).append(f)
+    out = {}
+    for (inputs, axes), fs in groups.items():
+        if len(fs) > 1:
+            stack = _Stack(members=tuple(f.dependent for f in fs), inputs=inputs, axes=axes,
+                           data=np.stack([np.reshape(f.table.values(), f.table.shape) for f in fs]))
+            out.update({f.dependent: stack for f in fs})
+    return out
+
+
 _TOP = {"fileHeader", "variableDef", "breakpointDef", "griddedTableDef", "ungriddedTableDef", "function",
         "checkData"}
 
@@ -857,6 +886,7 @@ class DavemlModel:
         put("_function_of", {f.dependent: f for f in self.functions})
         put("_lookup", {f.dependent: f.evaluator(self.breakpoints) for f in self.functions})
         put("_data", {f.dependent: f.table.values() for f in self.functions})
+        put("_stack_of", _stacks(self.functions, self.breakpoints))
 
     @functools.cached_property
     def jit_all(self):
@@ -914,10 +944,15 @@ class DavemlModel:
         variates = self._resolve_perturbations(perturbations)
         shapes = [jnp.shape(x) for x in (*env.values(), *variates.values())]
         shape = jnp.broadcast_shapes(*shapes) if shapes else ()
+        stacked = {}  # varID -> value, from a stack of tables looked up together
         for var_id in self.order:
             v = self.variables[var_id]
             f = self._function_of.get(var_id)
             xs = None
+            if var_id in self._stack_of and var_id not in stacked:
+                stack = self._stack_of[var_id]
+                values = lookup_stacked(stack.data, stack.axes, [env[k] for k in stack.inputs])
+                stacked.update(zip(stack.members, values))
             if v.source == "input":
                 value = env[var_id]
             elif v.source == "constant":
@@ -926,7 +961,7 @@ class DavemlModel:
                 value = jnp.asarray(mathml.evaluate(v.calculation, env), dtype=float)
             else:
                 xs = [env[iv.var_id] for iv in f.independents]
-                value = self._lookup[var_id](self._data[var_id], xs)
+                value = stacked[var_id] if var_id in stacked else self._lookup[var_id](self._data[var_id], xs)
             if var_id in variates:
                 unc = self.uncertainties[var_id]
                 bounds = [jnp.asarray(b.value, dtype=float) if b.data is None
