@@ -127,7 +127,7 @@ def test_state_outside_the_envelope_has_its_status(hl20):
     from rlvsim.scenario import load_scenario
     from rlvsim.sim.status import Status
 
-    sc = load_scenario("hl20_descent")
+    sc = load_scenario("hl20_glide")
     x = sc.initial_state()
     _, out = evaluate(0.0, x, plant_input(), sc.plant_params())
     assert float(out.mach) == pytest.approx(0.8, rel=1e-9)
@@ -188,4 +188,4 @@ def test_list_shows_the_vehicle_and_its_scenario():
     out = " ".join(CliRunner().invoke(app, ["list"]).output.split())  # rich wraps long lines
     vehicles = out.split("vehicles: ")[1].split(" scenarios: ")[0].split(", ")
     scenarios = out.split("scenarios: ")[1].split(" controllers: ")[0].split(", ")
-    assert "hl20" in vehicles and "hl20_descent" in scenarios
+    assert "hl20" in vehicles and "hl20_glide" in scenarios

@@ -1,4 +1,4 @@
-"""The HL-20 flies (scenario hl20_descent, docs/hl20.md): it trims at the scenario's start,
+"""The HL-20 flies (scenario hl20_glide, docs/hl20.md): it trims at the scenario's start,
 and short closed loops with PID and NDI complete and track the roll step. Slow (the
 HL-20's 97-table model compiles for minutes): tests/conftest.py SLOW_FILES."""
 
@@ -20,8 +20,8 @@ def test_the_scenario_start_is_the_trim():
     elevator are the scenario's initial values; the glider decelerates (V_dot free)."""
     from rlvsim.sim.trim import trim
 
-    point = trim("hl20_descent", mode="forces")
-    sc = load_scenario("hl20_descent")
+    point = trim("hl20_glide", mode="forces")
+    sc = load_scenario("hl20_glide")
     assert point.mach == pytest.approx(0.8, rel=1e-9) and point.altitude == pytest.approx(5000.0)
     assert point.alpha == pytest.approx(sc.spec.initial.alpha, abs=1e-5 * D2R)
     assert point.controls["elevator"] == pytest.approx(sc.spec.initial.deflections[1], abs=1e-5 * D2R)
@@ -31,7 +31,7 @@ def test_the_scenario_start_is_the_trim():
 
 
 def _short(seconds: float = 1.5):
-    return load_scenario("hl20_descent").with_duration(seconds)
+    return load_scenario("hl20_glide").with_duration(seconds)
 
 
 @pytest.mark.parametrize("controller", ["pid", "ndi"])
