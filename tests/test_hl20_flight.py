@@ -1,6 +1,6 @@
 """The HL-20 flies (scenario hl20_glide, docs/hl20.md): it trims at the scenario's start,
-and short closed loops with PID and NDI complete and track the roll step. Slow (the
-HL-20's 97-table model compiles for minutes): tests/conftest.py SLOW_FILES."""
+and short closed loops with PID and NDI complete and track the roll step (every shipped
+controller over the whole scenario: docs/hl20.md). Slow: tests/conftest.py SLOW_FILES."""
 
 from __future__ import annotations
 
@@ -43,11 +43,12 @@ def test_short_closed_loops_complete_and_follow_the_roll_step(controller):
     r = simulate(_short(), controller)
     assert r.status == Status.COMPLETED, r.status
     ds = r.dataset
-    roll = np.degrees(np.asarray(ds.roll))
-    pitch = np.degrees(np.asarray(ds.pitch))
-    t = np.asarray(ds.time)
+    assert ds["roll"].attrs["units"] == "deg" and ds["pitch"].attrs["units"] == "deg"
+    roll = np.asarray(ds["roll"])  # deg (the dataset is in degrees)
+    pitch = np.asarray(ds["pitch"])
+    t = np.asarray(ds["time"])
     assert abs(roll[t <= 0.5]).max() < 0.05  # trimmed: nothing moves before the step
     assert 1.5 < roll[-1] < 6.0  # following the step
     assert abs(pitch - 3.87516).max() < 0.5
-    mach = np.asarray(ds.mach)
+    mach = np.asarray(ds["mach"])
     assert 0.77 < mach[-1] < 0.8  # it glides and decelerates, inside the envelope
