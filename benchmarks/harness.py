@@ -35,46 +35,63 @@ _RESULT_MARK = "@@RLVSIM-BENCH-RESULT@@"
 
 @dataclass(frozen=True)
 class Workload:
-    """A named workload: a function of ``benchmarks.workloads`` and its arguments (full and quick)."""
+    """A named workload: a function of ``benchmarks.workloads`` and its arguments (full,
+    quick and smoke). ``smoke``: the smallest arguments that still run every part of the
+    workload (tests/test_benchmarks.py checks the harness with them; not numbers to quote,
+    not even the quick ones)."""
 
     name: str
     description: str
     function: str
     full: dict = field(default_factory=dict)
     quick: dict = field(default_factory=dict)
+    smoke: dict = field(default_factory=dict)
     timeout_s: float = 1800.0
     requires: tuple[str, ...] = ()  # modules the workload needs; without them it is skipped
 
 
 WORKLOADS: tuple[Workload, ...] = (
     Workload("plant_single", "paper RLV plant (case 1), RK4 at 1 ms in a jitted lax.scan, one run",
-             "plant_steps", {"n_steps": 5000, "repeats": 5}, {"n_steps": 500, "repeats": 2}),
+             "plant_steps", {"n_steps": 5000, "repeats": 5}, {"n_steps": 500, "repeats": 2},
+             {"n_steps": 50, "repeats": 1}),
     Workload("plant_batched", "the same plant under jax.vmap over initial states, cost per run-step",
              "plant_steps", {"n_steps": 1000, "batch": 1024, "repeats": 3},
-             {"n_steps": 100, "batch": 64, "repeats": 1}),
+             {"n_steps": 100, "batch": 64, "repeats": 1}, {"n_steps": 20, "batch": 4, "repeats": 1}),
     Workload("closed_loop_warm", "case 1, CAFHC at 1 kHz, 5 fuzzy sets per input: one 25-s run, compiled",
-             "closed_loop_warm", {"duration_s": None, "repeats": 2}, {"duration_s": 1.0, "repeats": 1}),
+             "closed_loop_warm", {"duration_s": None, "repeats": 2}, {"duration_s": 1.0, "repeats": 1},
+             {"duration_s": 0.05, "repeats": 1}),
     Workload("baselines", "case 1, CAFHC and the baseline controllers (NDI, SMC, backstepping, PID, LQR) side by side: "
              "warm 25-s runs and their ratio to CAFHC", "baselines_warm", {"duration_s": None, "repeats": 5},
-             {"duration_s": 1.0, "repeats": 1, "controllers": ("ndi",)}),
+             {"duration_s": 1.0, "repeats": 1, "controllers": ("ndi",)},
+             {"duration_s": 0.05, "repeats": 1, "controllers": ("ndi",)}),
     Workload("closed_loop_cold", "`rlvsim run case1` in a fresh process, empty then warm compilation cache",
-             "closed_loop_cold", {"duration_s": None}, {"duration_s": 0.1}),
+             "closed_loop_cold", {"duration_s": None}, {"duration_s": 0.1}, {"duration_s": 0.02}),
     Workload("campaign", "case 2, CAFHC: batched runs per minute (jit(vmap(run_loop)))",
              "campaign_throughput", {"batch_sizes": [1, 4, 16, 64, 256, 1024, 4096], "duration_s": 0.2, "repeats": 2},
-             {"batch_sizes": [1, 8, 64], "duration_s": 0.02, "repeats": 1}, timeout_s=3600.0),
+             {"batch_sizes": [1, 8, 64], "duration_s": 0.02, "repeats": 1},
+             {"batch_sizes": [1, 4], "duration_s": 0.02, "repeats": 1}, timeout_s=3600.0),
     Workload("campaign_both_cores", "case 2 dispersed campaign on 2 local Dask workers (rlvsim campaign), metrics only",
              "campaign_both_cores", {"runs": 512, "duration_s": 5.0, "workers": 2, "chunk_size": 64},
-             {"runs": 16, "duration_s": 0.2, "workers": 2, "chunk_size": 8}, timeout_s=3600.0,
+             {"runs": 16, "duration_s": 0.2, "workers": 2, "chunk_size": 8},
+             {"runs": 4, "duration_s": 0.02, "workers": 2, "chunk_size": 2}, timeout_s=3600.0,
              requires=("psutil",)),
     Workload("peer_jsbsim", "JSBSim flying the same rigid body and aerodynamics, plant only",
              "jsbsim_peer", {"n_steps": 20000, "batch": 256, "batch_steps": 1000, "repeats": 3},
-             {"n_steps": 2000, "batch": 16, "batch_steps": 100, "repeats": 1}, requires=("jsbsim",)),
+             {"n_steps": 2000, "batch": 16, "batch_steps": 100, "repeats": 1},
+             {"n_steps": 200, "batch": 4, "batch_steps": 20, "repeats": 1}, requires=("jsbsim",)),
     Workload("peer_numpy_loop", "NumPy, Python loop per step: case 1 CAFHC closed loop",
-             "python_peer", {"peer": "numpy_loop", "duration_s": 2.0}, {"peer": "numpy_loop", "duration_s": 0.1}),
+             "python_peer", {"peer": "numpy_loop", "duration_s": 2.0}, {"peer": "numpy_loop", "duration_s": 0.1},
+             {"peer": "numpy_loop", "duration_s": 0.02}),
     Workload("peer_scipy_ivp", "scipy.integrate.solve_ivp between controller samples: case 1 CAFHC",
-             "python_peer", {"peer": "scipy_ivp", "duration_s": 1.0}, {"peer": "scipy_ivp", "duration_s": 0.05}),
+             "python_peer", {"peer": "scipy_ivp", "duration_s": 1.0}, {"peer": "scipy_ivp", "duration_s": 0.05},
+             {"peer": "scipy_ivp", "duration_s": 0.02}),
 )
 WORKLOAD_NAMES = tuple(w.name for w in WORKLOADS)
+
+
+def arguments(w: Workload, quick: bool = False, smoke: bool = False) -> dict:
+    """The arguments ``w`` runs with: smoke, else quick, else full."""
+    return dict(w.smoke if smoke else w.quick if quick else w.full)
 
 
 # ----------------------------------------------------------------------------- machine description
@@ -135,7 +152,7 @@ def _peak_rss_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # ru_maxrss is KiB on Linux
 
 
-def _worker(name: str, quick: bool) -> int:
+def _worker(name: str, quick: bool, smoke: bool = False) -> int:
     """Run one workload in this process and print its record (one marked JSON line)."""
     w = {x.name: x for x in WORKLOADS}[name]
     import rlvsim  # noqa: F401  (float64) -- imports JAX: the baseline memory of every worker
@@ -144,7 +161,7 @@ def _worker(name: str, quick: bool) -> int:
 
     rss_import = _peak_rss_mib()
     fn: Callable[..., dict] = getattr(workloads, w.function)
-    kwargs = dict(w.quick if quick else w.full)
+    kwargs = arguments(w, quick, smoke)
     t0 = time.perf_counter()
     results = fn(**kwargs)
     record = {"name": w.name, "description": w.description, "function": w.function, "arguments": kwargs,
@@ -155,7 +172,7 @@ def _worker(name: str, quick: bool) -> int:
 
 
 # ----------------------------------------------------------------------------- parent side
-def run_workload(w: Workload, quick: bool) -> dict:
+def run_workload(w: Workload, quick: bool, smoke: bool = False) -> dict:
     """Run ``w`` in a fresh process; returns its record (or one with an ``error`` or ``skipped``)."""
     import importlib.util
 
@@ -165,7 +182,8 @@ def run_workload(w: Workload, quick: bool) -> dict:
                 "skipped": f"{', '.join(missing)} not installed (pip install {' '.join(missing)})"}
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(REPO_ROOT), *filter(None, [env.get("PYTHONPATH")])])
-    cmd = [sys.executable, "-m", "benchmarks.harness", "--worker", w.name] + (["--quick"] if quick else [])
+    cmd = [sys.executable, "-m", "benchmarks.harness", "--worker", w.name] + (["--quick"] if quick else []) \
+        + (["--smoke"] if smoke else [])
     t0 = time.perf_counter()
     try:
         proc = subprocess.run(cmd, cwd=REPO_ROOT, env=env, capture_output=True, text=True, timeout=w.timeout_s)
@@ -254,7 +272,8 @@ def print_table(report: dict, console=None) -> None:
     console = console or Console()
     m = report["machine"]
     v = m["versions"]
-    title = (f"rlvsim benchmarks{' (quick)' if report['quick'] else ''}: {m['cpu_model']}, "
+    mode = " (smoke)" if report.get("smoke") else " (quick)" if report["quick"] else ""
+    title = (f"rlvsim benchmarks{mode}: {m['cpu_model']}, "
              f"{m['usable_cores']} cores, jax {v['jax']}")
     table = Table(title=title, title_justify="left")
     for col, just in (("workload", "left"), ("measure", "left"), ("value", "right"),
@@ -287,9 +306,10 @@ def markdown_table(report: dict) -> str:
 
 
 def main(json_path: str | None = None, quick: bool = False, only: Sequence[str] | None = None,
-         console=None) -> dict:
+         console=None, smoke: bool = False) -> dict:
     """Run the benchmarks (``only``: a subset of ``WORKLOAD_NAMES``), print the table,
-    write ``json_path`` if given; returns the report."""
+    write ``json_path`` if given; returns the report. ``smoke``: every workload at its
+    smallest (``Workload.smoke``), to check that the harness works, not to measure."""
     selected = [w for w in WORKLOADS if only is None or w.name in set(only)]
     unknown = set(only or ()) - set(WORKLOAD_NAMES)
     if unknown:
@@ -300,9 +320,9 @@ def main(json_path: str | None = None, quick: bool = False, only: Sequence[str] 
     records = []
     for w in selected:
         with console.status(f"benchmark {w.name} ..."):
-            records.append(run_workload(w, quick))
+            records.append(run_workload(w, quick, smoke))
     add_ratios(records)
-    report = {"schema": SCHEMA, "quick": quick, "machine": machine_info(),
+    report = {"schema": SCHEMA, "quick": quick, "smoke": smoke, "machine": machine_info(),
               "definitions": {"ratio_to_rlvsim": "peer throughput / rlvsim throughput on the same work",
                               "peak_rss_mib": "peak resident memory of the workload's own process (MiB)",
                               "wall_25s_s": "wall time of one 25-s run; scaled from a shorter run where "
@@ -321,16 +341,18 @@ def cli(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.splitlines()[0])
     parser.add_argument("--json", metavar="FILE", help="write the report as JSON to FILE")
     parser.add_argument("--quick", action="store_true", help="smaller and shorter workloads (a smoke test)")
+    parser.add_argument("--smoke", action="store_true",
+                        help="every workload at its smallest: checks that the harness works (no numbers to quote)")
     parser.add_argument("--only", nargs="+", metavar="NAME", choices=WORKLOAD_NAMES, help="run only these workloads")
     parser.add_argument("--markdown", metavar="REPORT", help="print the table of an existing JSON report as Markdown")
     parser.add_argument("--worker", metavar="NAME", choices=WORKLOAD_NAMES, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.worker:
-        return _worker(args.worker, args.quick)
+        return _worker(args.worker, args.quick, args.smoke)
     if args.markdown:
         print(markdown_table(json.loads(Path(args.markdown).read_text())), end="")
         return 0
-    report = main(args.json, args.quick, args.only)
+    report = main(args.json, args.quick, args.only, smoke=args.smoke)
     return 1 if any("error" in r for r in report["workloads"]) else 0
 
 

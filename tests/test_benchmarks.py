@@ -266,21 +266,27 @@ def test_quick_harness_writes_the_report(tmp_path):
 
 @pytest.mark.verification
 def test_quick_harness_runs_every_workload(tmp_path):
-    """The whole quick mode (about 2 minutes on two cores): every workload reports."""
+    """Every workload through the harness at its smoke size (``Workload.smoke``: the
+    smallest arguments that still run each part of it; a check of the harness, not a
+    measurement): every workload reports."""
     from rich.console import Console
 
     pytest.importorskip("jsbsim", reason="the JSBSim peer needs the jsbsim package (pip install jsbsim)")
 
-    report = harness.main(str(tmp_path / "bench.json"), quick=True,
+    report = harness.main(str(tmp_path / "bench.json"), smoke=True,
                           console=Console(file=open(tmp_path / "table.txt", "w")))
+    assert report["smoke"] is True and report["quick"] is False
     by = {r["name"]: _check_record(r) for r in report["workloads"]}
     assert list(by) == list(harness.WORKLOAD_NAMES)
+    for r in report["workloads"]:  # each ran with its smoke arguments
+        assert r["arguments"] == json.loads(json.dumps(harness.arguments(harness.WORKLOADS[
+            harness.WORKLOAD_NAMES.index(r["name"])], smoke=True))), r["name"]
     assert by["plant_batched"]["us_per_run_step"] > 0 and by["plant_batched"]["finite"]
     assert by["closed_loop_warm"]["completed"] and by["closed_loop_warm"]["fuzzy_sets_per_input"] == 5
     cold = by["closed_loop_cold"]
     assert cold["empty_cache_cache_files_after"] >= 1 and "case1_cafhc.nc" in cold["outputs"]
     assert cold["child_peak_rss_mib"] > 50.0
-    assert [b["batch"] for b in by["campaign"]["batches"]] == [1, 8, 64]
+    assert [b["batch"] for b in by["campaign"]["batches"]] == [1, 4]
     assert all(b["completed"] == b["batch"] for b in by["campaign"]["batches"])
     for name in ("peer_jsbsim", "peer_numpy_loop", "peer_scipy_ivp"):
         assert by[name]["ratio_to_rlvsim"] > 0, name

@@ -304,6 +304,44 @@ def test_determinism_across_chunk_sizes(reference, tmp_path):
             assert same(ref[name], other[name]), name
 
 
+def test_resume_after_sigkill_gives_an_identical_store(tmp_path):
+    file = tmp_path / "campaign.toml"
+    file.write_text(SMALL.read_text().replace("runs = 10", "runs = 24").replace("chunk_size = 4", "chunk_size = 2"))
+    ref = tmp_path / "ref"
+    run_campaign(load_campaign(file), ref, workers=0, progress=False)
+    path = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "rlvsim", "campaign", "run", str(file), "--store", str(path), "--workers", "0"]
+    # the campaign process with the Dask workers' XLA settings (one thread; a key of their own in
+    # the compilation cache): its store must still equal the in-process one bit for bit, and the
+    # kernel it compiles (chunks of 2 fly in 4 lanes, as chunks of 4 do) is in the module's cache
+    # when the two-worker test below starts its workers
+    from rlvsim.campaign.execute import worker_environment
+
+    env = dict(os.environ, **worker_environment())
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 600
+    n_done = 0
+    while time.time() < deadline and proc.poll() is None:
+        if (path / ".zattrs").is_file():
+            try:
+                n_done = int(CampaignStore.open(path).done().sum())
+            except Exception:  # a store being created or written: look again
+                n_done = 0
+            if n_done >= 4:
+                break
+        time.sleep(0.02)
+    assert proc.poll() is None, "the campaign finished before it could be killed"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    partial = CampaignStore.open(path)
+    assert 4 <= partial.done().sum() < 24
+    res = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert "already in the store" in res.stdout
+    assert_same_store(ref, path)
+    assert not list(path.rglob("*.partial"))
+
+
 def test_two_worker_local_cluster_and_resume_of_a_finished_store(reference, tmp_path):
     path = tmp_path / "dask"
     summary = run_campaign(small(), path, workers=2, progress=False)
@@ -337,38 +375,6 @@ def test_killed_worker_does_not_fail_the_campaign(reference, tmp_path):
     ref, got = store_arrays(reference), store_arrays(path)
     for name in ref:
         assert same(ref[name], got[name]), name
-
-
-def test_resume_after_sigkill_gives_an_identical_store(tmp_path):
-    file = tmp_path / "campaign.toml"
-    file.write_text(SMALL.read_text().replace("runs = 10", "runs = 24").replace("chunk_size = 4", "chunk_size = 2"))
-    ref = tmp_path / "ref"
-    run_campaign(load_campaign(file), ref, workers=0, progress=False)
-    path = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "rlvsim", "campaign", "run", str(file), "--store", str(path), "--workers", "0"]
-    env = dict(os.environ)
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 240
-    n_done = 0
-    while time.time() < deadline and proc.poll() is None:
-        if (path / ".zattrs").is_file():
-            try:
-                n_done = int(CampaignStore.open(path).done().sum())
-            except Exception:  # a store being created or written: look again
-                n_done = 0
-            if n_done >= 4:
-                break
-        time.sleep(0.02)
-    assert proc.poll() is None, "the campaign finished before it could be killed"
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    partial = CampaignStore.open(path)
-    assert 4 <= partial.done().sum() < 24
-    res = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
-    assert res.returncode == 0, res.stderr
-    assert "already in the store" in res.stdout
-    assert_same_store(ref, path)
-    assert not list(path.rglob("*.partial"))
 
 
 def test_report(reference, tmp_path):
@@ -409,8 +415,11 @@ def test_diverging_runs_are_stored_with_status_and_time(tmp_path):
 
     data = small_data()
     data["campaign"].update(runs=4, chunk_size=4)
-    data["dispersion"].append({"target": "disturbance.bias.roll", "mode": "absolute", "distribution": "uniform",
-                               "low": -1e12, "high": 1e12, "unit": "deg/s2"})
+    # the pitch disturbance's amplitude +-1e12 deg/s^2: the small campaign's own dispersion (the
+    # same compiled kernel as ``reference``), widened so that every run diverges
+    pitch = data["dispersion"][4]
+    assert pitch["target"] == "disturbance.amplitude.pitch" and pitch["distribution"] == "uniform"
+    pitch.update(low=-1e12, high=1e12)
     c = campaign_from_dict(data, base_dir=SMALL.parent, source=str(SMALL))
     run_campaign(c, tmp_path / "s", workers=0, progress=False)
     ds = CampaignStore.open(tmp_path / "s").dataset().load()

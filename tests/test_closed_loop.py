@@ -50,16 +50,35 @@ def one_run_campaign(scenario_name="case2", controller="pid"):
     }, source="one-run campaign")
 
 
-def test_simulate_a_one_run_campaign_and_compare_fly_the_same_bits(short, flown):
-    from rlvsim.analysis.compare import compare
+@pytest.fixture(scope="module")
+def one_run_kernel():
+    """The one-run campaign's kernel with PID, shared: each batch width compiles once per file."""
     from rlvsim.campaign.kernel import CampaignKernel
+
+    return CampaignKernel(one_run_campaign(), "pid")
+
+
+@pytest.fixture(scope="module")
+def single_run_chunk(one_run_kernel):
+    """The kernel's chunk of one (the single run's program), flown with the draw 0."""
+    return one_run_kernel(np.zeros((1, 1)), np.array([0]), 1)
+
+
+@pytest.fixture(scope="module")
+def simulated(short):
+    """``rlvsim.simulate`` of the short scenario with PID."""
     from rlvsim.sim.run import simulate
 
+    return simulate(short, "pid")
+
+
+def test_simulate_a_one_run_campaign_and_compare_fly_the_same_bits(short, flown, simulated, single_run_chunk):
+    from rlvsim.analysis.compare import compare
+
     loop, rec = flown
-    ds = simulate(short, "pid").dataset
+    ds = simulated.dataset
     ds_cmp = compare([short], ["pid"], t_start=0.2).runs[short.name]["pid"]
-    kernel = CampaignKernel(one_run_campaign(), "pid")
-    out = kernel(np.zeros((1, 1)), np.array([0]), 1)  # a chunk of one: the single run's program
+    out = single_run_chunk  # a chunk of one: the single run's program
     assert np.array_equal(out["t"], np.asarray(rec.time))
     for name, ours in (("error", np.asarray(rec.info["error"])), ("deflection", np.asarray(rec.outputs.deflection))):
         assert np.array_equal(out[name][0], ours), name
@@ -69,13 +88,11 @@ def test_simulate_a_one_run_campaign_and_compare_fly_the_same_bits(short, flown)
     assert np.array_equal(ds["error"].values, np.asarray(rec.info["error"]) * (180.0 / np.pi))
 
 
-def test_batched_lanes_agree_with_each_other_bit_for_bit_and_with_a_single_run_to_round_off(flown):
+def test_batched_lanes_agree_with_each_other_bit_for_bit_and_with_a_single_run_to_round_off(flown, one_run_kernel):
     """Vectorised code rounds differently from one run's: lanes of batches of 4 and 8 are
     the same bits, and differ from the single run by round-off only."""
-    from rlvsim.campaign.kernel import CampaignKernel
-
     loop, rec = flown
-    kernel = CampaignKernel(one_run_campaign(), "pid")
+    kernel = one_run_kernel
     four = kernel(np.zeros((1, 1)), np.array([0]), 4)["deflection"][0]
     eight = kernel(np.zeros((2, 1)), np.array([0, 1]), 8)["deflection"][0]
     single = np.asarray(rec.outputs.deflection)
@@ -83,16 +100,13 @@ def test_batched_lanes_agree_with_each_other_bit_for_bit_and_with_a_single_run_t
     assert np.allclose(four, single, rtol=1e-12, atol=1e-15)
 
 
-def test_a_run_and_a_campaign_compute_their_metrics_with_one_function(short):
+def test_a_run_and_a_campaign_compute_their_metrics_with_one_function(simulated, single_run_chunk):
     """The single run's metrics table (``analysis.metrics.run_metrics``, from the
     dataset) and the campaign's on-device reduction of the same run, to 1e-12."""
     from rlvsim.analysis.metrics import run_metrics as table_metrics
-    from rlvsim.campaign.kernel import CampaignKernel
-    from rlvsim.sim.run import simulate
 
-    kernel = CampaignKernel(one_run_campaign(), "pid")
-    out = kernel(np.zeros((1, 1)), np.array([0]), 1)
-    rows = table_metrics(simulate(short, "pid"), t_start=0.2)
+    out = single_run_chunk
+    rows = table_metrics(simulated, t_start=0.2)
     for key, on_device in out["metrics"].items():
         single = np.array([r[key] for r in rows])
         assert np.allclose(single, on_device[0], rtol=1e-12, atol=1e-12), key
@@ -137,8 +151,10 @@ def test_the_loop_is_a_pytree_that_vmap_batches(flown):
     assert not np.allclose(batched[1], rec.outputs.roll, rtol=0, atol=1e-9)
 
 
-def test_the_loop_is_differentiable(short):
-    loop = prepare(short.with_duration(0.1), "pid")
+def test_the_loop_is_differentiable(flown):
+    """Reverse mode through the whole run (the file's short PID run: its forward program,
+    compiled for ``flown``, serves the finite differences too) against a central difference."""
+    loop, _ = flown
 
     def late_roll(scale):
         return run(replace(loop, plant=replace(loop.plant, density_scale=scale))).outputs.pitch[-1]
