@@ -319,7 +319,7 @@ def test_resume_after_sigkill_gives_an_identical_store(tmp_path):
 
     env = dict(os.environ, **worker_environment())
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 600
+    deadline = time.time() + 900  # generous: the first process compiles the kernel (slow on a loaded machine)
     n_done = 0
     while time.time() < deadline and proc.poll() is None:
         if (path / ".zattrs").is_file():
