@@ -73,7 +73,8 @@ WORKLOADS: tuple[Workload, ...] = (
     Workload("campaign_both_cores", "case 2 dispersed campaign on 2 local Dask workers (rlvsim campaign), metrics only",
              "campaign_both_cores", {"runs": 512, "duration_s": 5.0, "workers": 2, "chunk_size": 64},
              {"runs": 16, "duration_s": 0.2, "workers": 2, "chunk_size": 8},
-             {"runs": 4, "duration_s": 0.02, "workers": 2, "chunk_size": 2}, timeout_s=3600.0,
+             # smoke: one worker (each worker compiles the kernel; the Dask path is the same)
+             {"runs": 4, "duration_s": 0.02, "workers": 1, "chunk_size": 2}, timeout_s=3600.0,
              requires=("psutil",)),
     Workload("peer_jsbsim", "JSBSim flying the same rigid body and aerodynamics, plant only",
              "jsbsim_peer", {"n_steps": 20000, "batch": 256, "batch_steps": 1000, "repeats": 3},
