@@ -276,6 +276,47 @@ def compare_command(
         console.print(table)
     console.print(f"wrote {len(done.files)} files (runs, metrics.csv, metrics.md, figures, report.html) in {out}")
 
+@app.command("descent-report")
+def descent_report_command(
+    runs: list[Path] = typer.Argument(..., help="Runs of one scenario: NetCDF files written by `rlvsim run` or "
+                                              "`rlvsim compare` (<scenario>_<controller>.nc)."),
+    out: Path = typer.Option(Path("results/descent"), "--out", "-o", help="Output folder."),
+):
+    """Dynamic pressure, control effectiveness (the attitude model's g) and tracking errors along runs:
+    a figure, a table and report.html."""
+    import xarray as xr
+
+    from rlvsim.analysis.descent import descent_report
+
+    datasets = {}
+    for path in runs:
+        if not path.is_file():
+            _fail(f"{path}: no such file; allowed: a NetCDF run of `rlvsim run` or `rlvsim compare`")
+        try:
+            ds = xr.load_dataset(path)
+        except Exception as exc:  # noqa: BLE001  (any reader error: not a run file)
+            _fail(f"{path}: not a NetCDF run ({exc})")
+        name = str(ds.attrs.get("controller", path.stem))
+        if name in datasets:
+            _fail(f"{path}: a second run of controller {name!r}; allowed: one run per controller")
+        datasets[name] = ds
+    try:
+        done = descent_report(datasets, out)
+    except (ValueError, KeyError) as exc:
+        _fail(str(exc))
+    t = done["table"]
+    table = Table(title="Along the runs: errors (deg) over the whole run, effectiveness g_ii (rad/s2 per rad), "
+                        "dynamic pressure (kPa)", title_justify="left")
+    for col in ("ctrl", "status", "t_end", "channel", "rms err", "max err", "g min", "g max", "qbar 0", "qbar end"):
+        table.add_column(col, overflow="fold")
+    for r in t.itertuples(index=False):
+        table.add_row(r.controller, r.status, _fmt(r.t_end_s), r.channel, _fmt(r.rms_error_deg),
+                      _fmt(r.max_abs_error_deg), _fmt(r.g_min_per_s2), _fmt(r.g_max_per_s2), _fmt(r.qbar_start_kPa),
+                      _fmt(r.qbar_end_kPa))
+    console.print(table)
+    console.print(f"wrote {', '.join(p.name for p in done['files'])} in {out}")
+
+
 @app.command("trim")
 def trim_command(
     scenario: str = typer.Argument(..., help="Scenario: a TOML path or a shipped name (see `rlvsim list`)."),
