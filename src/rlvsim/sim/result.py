@@ -137,16 +137,19 @@ def record_diagnostics(ds, info: dict, keep, declared: dict) -> None:
 
     ``declared``: the controller's ``DIAGNOSTICS``, ``key -> (dims after time, SI unit,
     long name)``; angles are converted to degrees here, at the edge. An undeclared key
-    is recorded as it is, with generic dimension names and no unit."""
+    is recorded as it is, with generic dimension names and no unit. A key that names a
+    variable already recorded (backstepping's virtual rate ``alpha`` and the angle of
+    attack) is recorded as ``diagnostic_<key>``: the flight's own variable is kept."""
     for key, value in info.items():
         if key in ("command", "error"):
             continue
+        name = f"diagnostic_{key}" if key in ds else key
         arr = np.asarray(value)[keep]
         dims, unit, long_name = declared.get(key, (tuple(f"{key}_dim{i}" for i in range(arr.ndim - 1)), "", key))
         if len(dims) != arr.ndim - 1:
             raise ValueError(f"controller diagnostic {key!r}: declared dims {dims} do not fit shape {arr.shape[1:]}")
         edge_unit, scale = _TO_EDGE.get(unit, (unit, 1.0))
-        ds[key] = (("time", *dims), arr * scale if scale != 1.0 else arr, {"units": edge_unit, "long_name": long_name})
+        ds[name] = (("time", *dims), arr * scale if scale != 1.0 else arr, {"units": edge_unit, "long_name": long_name})
 
 
 def result_of(loop, records) -> SimulationResult:
