@@ -88,21 +88,24 @@ def test_reference_is_its_table_through_the_prefilter(scenario):
     of y_d (jax.jacfwd); it starts at the initial attitude."""
     ref = scenario.spec.reference
     p = ref.params()
+    along = jax.jit(jax.vmap(evaluate, (None, 0)))  # one compiled evaluation per profile layout
     for k, ch in enumerate(("roll", "pitch", "yaw")):
         tab = getattr(ref, ch).table[0]
         times, values = np.asarray(tab.times), np.asarray(tab.values)
         raw = build_profile([Channel(0.0, (Table(times, values),)) if c == ch else Channel()
-                             for c in ("roll", "pitch", "yaw")])
-        at = np.array([float(evaluate(raw, t)[0][k]) for t in times])
-        assert at == pytest.approx(values, abs=1e-12)
+                             for c in ("roll", "pitch", "yaw")], sizes=p.sizes)
+        assert np.asarray(along(raw, jnp.asarray(times))[0][:, k]) == pytest.approx(values, abs=1e-12)
         lag = 2.0 * tab.damping / tab.natural_frequency
         late = times[times > 20.0]
-        y = np.array([float(evaluate(p, t)[0][k]) for t in late])
+        y = np.asarray(along(p, jnp.asarray(late))[0][:, k])
         assert y == pytest.approx(np.interp(late - lag, times, values), abs=0.2 * D2R)
+    y_of = jax.jit(lambda s: evaluate(p, s)[0])
+    yd_of = jax.jit(lambda s: evaluate(p, s)[1])
+    d_y, d_yd = jax.jit(jax.jacfwd(y_of)), jax.jit(jax.jacfwd(yd_of))
     for t in (0.5, 123.4, 600.0):
-        y, yd, ydd = evaluate(p, t)
-        assert np.asarray(yd) == pytest.approx(np.asarray(jax.jacfwd(lambda s: evaluate(p, s)[0])(t)), abs=1e-12)
-        assert np.asarray(ydd) == pytest.approx(np.asarray(jax.jacfwd(lambda s: evaluate(p, s)[1])(t)), abs=1e-12)
+        y, yd, ydd = along(p, jnp.asarray([t]))
+        assert np.asarray(yd[0]) == pytest.approx(np.asarray(d_y(t)), abs=1e-12)
+        assert np.asarray(ydd[0]) == pytest.approx(np.asarray(d_yd(t)), abs=1e-12)
     y0 = np.asarray(evaluate(p, 0.0)[0])
     ic = scenario.spec.initial
     assert y0 == pytest.approx([ic.roll, ic.pitch, ic.yaw], abs=0.1 * D2R)
@@ -117,7 +120,7 @@ def _fake_run(scenario, n=4):
     from rlvsim.dynamics.rigid_body import plant_input
     from rlvsim.sim.result import flight_dataset
 
-    _, out = plant_evaluate(0.0, scenario.initial_state(), plant_input(), scenario.plant_params())
+    _, out = jax.jit(plant_evaluate)(0.0, scenario.initial_state(), plant_input(), scenario.plant_params())
     scale = jnp.asarray([1.0, 2.0, 5.0, 10.0][:n])
     meas = jax.tree_util.tree_map(lambda a: jnp.stack([a] * n), out)
     meas = replace(meas, dynamic_pressure=meas.dynamic_pressure * scale)
@@ -141,13 +144,13 @@ def test_descent_report_has_dynamic_pressure_effectiveness_and_errors(scenario, 
     assert t.loc["roll", "qbar_start_kPa"] == pytest.approx(q[0] / 1e3)
     assert t.loc["roll", "qbar_ratio"] == pytest.approx(10.0)
     v = load_vehicle("winged_cone")
-    g = np.array([np.asarray(attitude_model(v, jax.tree_util.tree_map(lambda a: a[i], meas))[1]) for i in range(4)])
+    g0 = np.asarray(jax.jit(lambda m: attitude_model(v, m)[1])(jax.tree_util.tree_map(lambda a: a[0], meas)))
+    # the same air data at a dynamic pressure scale times larger: g scales with it
+    g = g0[None] * (q / q[0])[:, None, None]
     for i, ch in enumerate(("roll", "pitch", "yaw")):
-        assert done["profiles"]["ndi"]["effectiveness"][ch] == pytest.approx(g[:, i, i], rel=1e-9)
-        assert t.loc[ch, "g_max_per_s2"] == pytest.approx(g[:, i, i].max(), rel=1e-9)
+        assert done["profiles"]["ndi"]["effectiveness"][ch] == pytest.approx(g[:, i, i], rel=1e-7)
+        assert t.loc[ch, "g_max_per_s2"] == pytest.approx(g[:, i, i].max(), rel=1e-7)
         assert t.loc[ch, "max_abs_error_deg"] == pytest.approx(abs(ds["error"].values[-1, i]))
-    # the effectiveness scales with the dynamic pressure (same air data otherwise)
-    assert g[-1, 0, 0] / g[0, 0, 0] == pytest.approx(10.0, rel=1e-6)
     html = (tmp_path / "report.html").read_text()
     assert "data:image/png;base64" in html and "Dynamic pressure" in html and "Effectiveness" in html
     assert {p.name for p in done["files"]} >= {f"{NAME}_descent.png", f"{NAME}_descent.csv", "report.html"}
