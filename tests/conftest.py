@@ -59,3 +59,14 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.path.name in SLOW_FILES or item.get_closest_marker("verification") is not None:
             item.add_marker(pytest.mark.slow)
+
+
+@pytest.fixture
+def wide_console(monkeypatch):
+    """The command's tables at 250 columns, whatever the terminal (or none, as under
+    pytest-xdist): its console is made when ``rlvsim.cli`` is imported."""
+    from rich.console import Console
+
+    from rlvsim import cli
+
+    monkeypatch.setattr(cli, "console", Console(width=250))

@@ -499,16 +499,6 @@ def test_line_numbers_for_every_line_end(newline):
 runner = CliRunner()
 
 
-@pytest.fixture
-def wide_console(monkeypatch):
-    """The command's tables at 250 columns, whatever the terminal (or none, as under
-    pytest-xdist): its console is made when ``rlvsim.cli`` is imported."""
-    from rich.console import Console
-
-    from rlvsim import cli
-
-    monkeypatch.setattr(cli, "console", Console(width=250))
-
 
 def test_cli_daveml_check_hl20_and_f16(wide_console):
     path = str(shipped_daveml("HL20_aero"))

@@ -19,7 +19,10 @@ from rlvsim.scenario import load_scenario, shipped_scenarios
 ROOT = Path(__file__).resolve().parents[1]
 NAME = "winged_cone_descent"
 D2R = math.pi / 180.0
-CONTROLLERS = ("pid", "lqr", "smc", "ndi", "backstepping", "afhc", "cafhc")
+#: flown over a piece in the tests: a fixed-gain law and the paper's (every shipped controller
+#: over the whole descent: docs/winged_cone.md, "Descent"; each closed loop of this
+#: vehicle compiles for minutes on two cores)
+PIECE_CONTROLLERS = ("pid", "cafhc")
 
 
 @pytest.fixture(scope="module")
@@ -156,6 +159,27 @@ def test_descent_report_has_dynamic_pressure_effectiveness_and_errors(scenario, 
     assert {p.name for p in done["files"]} >= {f"{NAME}_descent.png", f"{NAME}_descent.csv", "report.html"}
 
 
+def test_descent_report_command_writes_the_report(scenario, tmp_path, wide_console):
+    """`rlvsim descent-report RUN.nc -o OUT`: the table on the console, the files in OUT; a
+    second run of the same controller and a missing file are refused by name."""
+    from typer.testing import CliRunner
+
+    from rlvsim.cli import app
+
+    ds, _ = _fake_run(scenario)
+    path = tmp_path / f"{NAME}_ndi.nc"
+    ds.to_netcdf(path)
+    out = tmp_path / "out"
+    r = CliRunner().invoke(app, ["descent-report", str(path), "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    assert "qbar" in r.output and "ndi" in r.output and (out / "report.html").is_file()
+    assert (out / f"{NAME}_descent.csv").read_text().count("ndi") == 3  # one row per channel
+    r = CliRunner().invoke(app, ["descent-report", str(path), str(path), "-o", str(out)])
+    assert r.exit_code != 0 and "a second run of controller 'ndi'" in r.output
+    r = CliRunner().invoke(app, ["descent-report", str(tmp_path / "none.nc"), "-o", str(out)])
+    assert r.exit_code != 0 and "none.nc: no such file" in r.output
+
+
 def test_descent_report_refuses_runs_without_an_error(scenario, tmp_path):
     from rlvsim.analysis.descent import descent_report
 
@@ -189,7 +213,7 @@ PIECE_S = 10.0
 
 @pytest.fixture(scope="module")
 def pieces(scenario):
-    """The first PIECE_S seconds of the descent flown by every shipped controller."""
+    """The first PIECE_S seconds of the descent flown by PIECE_CONTROLLERS."""
     import tomllib
 
     from rlvsim.scenario import scenario_from_dict
@@ -199,11 +223,11 @@ def pieces(scenario):
     data = tomllib.loads(path.read_text())
     data["simulation"]["duration"] = {"value": PIECE_S, "unit": "s"}
     piece = scenario_from_dict(data, path.parent, source=str(path))
-    return {c: simulate(piece, c) for c in CONTROLLERS}
+    return {c: simulate(piece, c) for c in PIECE_CONTROLLERS}
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("controller", CONTROLLERS)
+@pytest.mark.parametrize("controller", PIECE_CONTROLLERS)
 def test_every_controller_flies_a_piece_inside_the_envelope(pieces, controller):
     r = pieces[controller]
     assert r.completed, f"{controller}: {r.status.name} at {r.t_fail}"

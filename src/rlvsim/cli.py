@@ -276,6 +276,7 @@ def compare_command(
         console.print(table)
     console.print(f"wrote {len(done.files)} files (runs, metrics.csv, metrics.md, figures, report.html) in {out}")
 
+
 @app.command("descent-report")
 def descent_report_command(
     runs: list[Path] = typer.Argument(..., help="Runs of one scenario: NetCDF files written by `rlvsim run` or "
