@@ -469,6 +469,21 @@ def _vned_rate(earth, t, x: PlantState, xdot: PlantState):
     return rate
 
 
+#: the components of ``in_loop_residual`` the in-loop trim zeroes: the longitudinal ones
+LONGITUDINAL_RESIDUAL = ("along_track_acceleration", "down_acceleration", "pitch_acceleration")
+
+
+def longitudinal_rows(heading):
+    """(3, 6) rows that take ``in_loop_residual`` (d v_NED/dt, d omega_BI_B/dt) to its
+    longitudinal part ``LONGITUDINAL_RESIDUAL``: the Earth-relative acceleration along the
+    horizontal velocity of heading ``heading`` (rad) and down, and the pitch acceleration."""
+    c, s = jnp.cos(heading), jnp.sin(heading)
+    z = jnp.zeros(())
+    one = jnp.ones(())
+    return jnp.stack([jnp.stack([c, s, z, z, z, z]), jnp.stack([z, z, one, z, z, z]),
+                      jnp.stack([z, z, z, z, one, z])])
+
+
 def in_loop_residual(loop, initial, free: tuple, z):
     """Residual of level, unaccelerated flight with the loop's controller in the loop at
     ``z`` = (pitch rad, then the controller parameters named in ``free``): d v_ned/dt
@@ -507,21 +522,33 @@ class InLoopTrim:
 
 def trim_in_loop(loop, request, initial) -> InLoopTrim:
     """Trim the start of ``loop`` (a ``ClosedLoop``) with its controller in the loop, as
-    the controller's ``TrimRequest`` asks: Gauss-Newton (least squares over the 6
-    residual components of ``in_loop_residual``, in SI) on the pitch and the free
-    parameters, each stage from the previous solution. Compiled once per controller and
-    shared between runs. ``initial``: the start's ``InitialConditions``."""
+    the controller's ``TrimRequest`` asks: Gauss-Newton on the pitch and the free
+    parameters, each stage from the previous solution, zeroing the longitudinal part of
+    ``in_loop_residual`` (``LONGITUDINAL_RESIDUAL``: the along-track and vertical
+    accelerations and the pitch acceleration, in SI), as the general trim's mode
+    ``longitudinal`` does. The lateral-directional components (cross-track, roll and yaw
+    accelerations) are reported in the residual, not solved: wings level, pitch and the
+    longitudinal trims cannot zero them, and a least-squares compromise with them would
+    leave the start longitudinally unbalanced, by an amount that depends on the units
+    mixed (m/s^2 against rad/s^2). Where they are not zero (near the pole, where level
+    flight at constant NED velocity is a turn about the pole: case 15), they are the
+    case's disturbance. Compiled once per controller and shared between runs.
+    ``initial``: the start's ``InitialConditions``."""
     free = tuple(request.free)
     initial = jax.tree_util.tree_map(lambda v: jnp.asarray(v, dtype=float), initial)
     loop = dataclasses.replace(loop, meta=None)
     first = request.stages[0]
     z = jnp.asarray([initial.pitch, *(getattr(first, name) for name in free)], dtype=float)
     stage = loop
+    rows = None
     for params in request.stages:
         stage = dataclasses.replace(loop, cparams=params)
         for _ in range(request.iterations):
-            r, _ = _in_loop_residual(stage, initial, free, z)
-            dz = jnp.linalg.lstsq(_in_loop_jacobian(stage, initial, free, z), -r)[0]
+            r, x = _in_loop_residual(stage, initial, free, z)
+            if rows is None:  # the heading of the start's Earth-relative velocity, held by the trim
+                v = evaluate(0.0, x, plant_input(), stage.plant)[1].velocity_ned
+                rows = longitudinal_rows(jnp.arctan2(v[1], v[0]))
+            dz = jnp.linalg.lstsq(rows @ _in_loop_jacobian(stage, initial, free, z), -(rows @ r))[0]
             z = z + dz
             if float(jnp.max(jnp.abs(dz))) < request.tol:
                 break
