@@ -204,3 +204,18 @@ def test_the_autopilot_is_a_registered_controller(nesc_frames):
     assert float(ref.loc[both, "altitudeMsl_ft"].max()) > 10013.0 + 20.0  # the climb is under way
     titles = [ax.get_title(loc="left") for ax in result.plot().axes]  # no command: altitude and throttle panels
     assert titles == ["(a) Attitude", "(b) Altitude", "(c) Control-surface deflection", "(d) Throttle command"]
+
+
+def test_the_in_loop_trim_zeroes_the_longitudinal_rows_only():
+    """``longitudinal_rows(heading)`` takes the in-loop residual (d v_NED/dt, d omega_BI_B/dt)
+    to what ``trim_in_loop`` zeroes: the acceleration along the heading and down, and the
+    pitch acceleration; the cross-track, roll and yaw accelerations do not enter."""
+    from rlvsim.sim.trim import LONGITUDINAL_RESIDUAL, longitudinal_rows
+
+    r = jnp.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
+    h = math.radians(30.0)
+    np.testing.assert_allclose(np.asarray(longitudinal_rows(h) @ r),
+                               [math.cos(h) + 2.0 * math.sin(h), 3.0, 5.0], rtol=1e-15)
+    lateral = jnp.array([-math.sin(h), math.cos(h), 0.0, 1.0, 0.0, 1.0])  # cross-track, p_dot, r_dot
+    assert float(jnp.abs(longitudinal_rows(h) @ lateral).max()) < 1e-15
+    assert len(LONGITUDINAL_RESIDUAL) == 3

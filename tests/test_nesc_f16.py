@@ -50,6 +50,12 @@ def test_f16_trims_match_nasa(nesc_frames):
         assert math.degrees(TRIMS[case][0]) == pytest.approx(ref, abs=2e-3), case
     # case 12 needs afterburner: PLA above 50 % (military power)
     assert TRIMS["12"][1] > 0.5
+    # near the pole (15) the start cannot be balanced laterally (level flight at constant NED
+    # velocity is a turn about the pole); the trim zeroes the longitudinal accelerations
+    # exactly and lands on tool 05's pitch, 2.687221 deg (a least-squares compromise with the
+    # lateral ones gave 2.68894 deg, tool 02's, with 1.8e-3 rad/s^2 pitch acceleration)
+    ref = load_reference("15")["05"]["eulerAngle_deg_Pitch"].iloc[0]
+    assert math.degrees(TRIMS["15"][0]) == pytest.approx(ref, abs=5e-5)
 
 
 def test_f16_comparison_has_teeth(nesc_frames):

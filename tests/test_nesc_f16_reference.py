@@ -71,3 +71,50 @@ def test_rate_convention_is_a_setting_of_the_check_cases():
     # a usage error before any case is flown (exit 2), never an internal error
     assert result.exit_code == 2 and "--rates: 'ned'; allowed: physical, nasa" in result.output
     assert "internal error" not in result.output
+
+
+def _tool_start_lateral_loads(case, tool, relative_to):
+    """Side force (lbf), rolling and yawing moments (ft lbf) of the F-16 aerodynamic model
+    at ``tool``'s t = 0 state (level, beta = 0, lateral surfaces at trim, 0), fed the
+    tool's body rates relative to ``relative_to``: "inertial" (its
+    ``bodyAngularRateWrtEi`` columns), "air_mass" (less the Earth rate) or "ned" (less the
+    rotation of local NED, which the start is at rest relative to in case 15: 0)."""
+    import jax.numpy as jnp
+
+    from rlvsim.dynamics.rotations import dcm_from_euler
+    from rlvsim.environment.earth import WGS84_OMEGA
+    from rlvsim.units import DEG, FT, LBF
+    from rlvsim.vehicle import load_vehicle
+
+    row = load_reference(case)[tool].iloc[0]
+    roll, pitch, yaw = (row[f"eulerAngle_deg_{a}"] * DEG for a in ("Roll", "Pitch", "Yaw"))
+    w_BI = jnp.array([row[f"bodyAngularRateWrtEi_deg_s_{a}"] for a in ("Roll", "Pitch", "Yaw")]) * DEG
+    lat = row["latitude_deg"] * DEG
+    w_EI_N = WGS84_OMEGA * jnp.array([np.cos(lat), 0.0, -np.sin(lat)])
+    rates = {"inertial": w_BI, "air_mass": w_BI - dcm_from_euler(roll, pitch, yaw) @ w_EI_N,
+             "ned": jnp.zeros(3)}[relative_to]
+    V = 563.643 * FT
+    qbar = 278.8636 * LBF / FT**2  # tool 05's dynamicPressure_lbf_ft2 at t = 0
+    aero = load_vehicle("f16").aero
+    F, M = aero.loads(jnp.array([V * np.cos(pitch), 0.0, V * np.sin(pitch)]), rates, qbar,
+                      jnp.array([0.0, -3.0 * DEG, 0.0]), mach=0.523, altitude=10000.0 * FT)[:2]
+    return np.array([F[1] / LBF, M[0] / (LBF * FT), M[2] / (LBF * FT)])
+
+
+def test_tools_feed_the_aerodynamics_the_rates_relative_to_the_air_mass():
+    """The fact behind the physical default (``aerodynamic_rates = "air_mass"``): at t = 0
+    of case 15 (89.95 deg N), tool 05 starts at rest relative to local NED, which turns at
+    1.76 deg/s relative to the Earth there, and records the side force and the rolling and
+    yawing moments of the F-16 model fed its rates relative to the air mass (the Earth):
+    Y = -63.00 lbf, L = -225.83, N = 857.28 ft lbf, to 0.05; fed the rates relative to
+    NED they would be 0, fed the inertial ones 2 ft lbf more yaw. Tool 04 starts at zero
+    rates relative to the Earth and records zero, where the inertial rates (its Earth rate,
+    0.004 deg/s) would give 2 ft lbf."""
+    cols = ["aero_bodyForce_lbf_Y", "aero_bodyMoment_ftlbf_L", "aero_bodyMoment_ftlbf_N"]
+    for tool in ("05", "04"):
+        recorded = load_reference("15")[tool].iloc[0][cols].to_numpy(dtype=float)
+        loads = {k: _tool_start_lateral_loads("15", tool, k) for k in ("air_mass", "inertial", "ned")}
+        np.testing.assert_allclose(loads["air_mass"], recorded, atol=0.05)
+        assert np.abs(loads["inertial"] - recorded).max() > 1.5, tool
+        if tool == "05":
+            assert np.abs(loads["ned"] - recorded).max() > 800.0

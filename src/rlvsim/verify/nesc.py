@@ -82,10 +82,12 @@ CHUNK_BLOCKS = 100
 
 
 #: How the body rates are fed to the aerodynamic model: ``"physical"`` (rlvsim's default:
-#: relative to the air mass, i.e. the Earth in still air) or ``"nasa"`` (relative to local
-#: NED, as NASA's check-case tools do; the two differ by the transport rate, 0.03 rad/s
-#: near the pole of case 15). The F-16's control laws are fed the rates relative to the
-#: Earth in both (``[controllers.daveml] body_rates``).
+#: relative to the air mass, i.e. the Earth in still air; NASA's tools 04 and 05 do the
+#: same, tests/test_nesc_f16_reference.py) or ``"nasa"`` (relative to local NED, the
+#: convention issue 17 attributed to the NASA tools; the two differ by the transport rate,
+#: 0.03 rad/s near the pole of case 15; docs/verification.md, "Rate conventions in case
+#: 15"). The F-16's control laws are fed the rates relative to the Earth in both
+#: (``[controllers.daveml] body_rates``).
 RATE_CONVENTIONS = ("physical", "nasa")
 
 
@@ -152,11 +154,11 @@ SIDES_WITH: dict[tuple[str, str], tuple[str, str]] = {
               "is 0.014 psf above rho V^2 / 2 of its own density and the start speed)")
        for c in ("11", "12", "13p1", "13p2", "13p3", "13p4")},
     ("15", "feVelocity_ft_s_Z"): (
-        "02", "the roll-in of the first 3 s at 89.95 deg N: the start is at rest relative to local NED, which "
-              "turns at 1.76 deg/s relative to the Earth there; rlvsim feeds the aerodynamics and the SAS the "
-              "rates relative to the air mass (the Earth), so they see that turn from t = 0; its sink rate "
-              "follows tool 05's 0.1-0.2 ft/s later, as tool 02's does (at the equator, case 16, where the "
-              "frames coincide, rlvsim is inside the spread)"),
+        "02", "the roll-in of the first 3 s at 89.95 deg N: tools 04 and 05 pitch down 0.058 and 0.033 deg "
+              "in the first 0.5 s, rlvsim and tool 02 by less than 0.003 deg, so rlvsim's sink rate lags tool "
+              "05's by up to 0.21 ft/s, as tool 02's does; from 6 s on rlvsim is tool 05's to 5e-4 (the same "
+              "trim pitch, rates convention and steady circle; no rates convention removes the lag: "
+              "docs/verification.md, 'Rate conventions in case 15')"),
 }
 
 
