@@ -511,7 +511,9 @@ _in_loop_jacobian = jax.jit(jax.jacfwd(lambda *a: in_loop_residual(*a)[0], argnu
 @dataclass(frozen=True)
 class InLoopTrim:
     """The result of ``trim_in_loop``: the trimmed pitch (rad), the free parameters' values
-    by name, the residual (SI), the trimmed state and the controller's trimmed params."""
+    by name, the residual (SI: all 6 components of ``in_loop_residual``; the longitudinal
+    ones zeroed, the lateral ones reported), the trimmed state and the controller's
+    trimmed params."""
 
     pitch: float
     values: dict
