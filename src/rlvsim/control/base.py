@@ -91,9 +91,9 @@ class TrimRequest:
     longitudinal part of the Earth-relative acceleration in local NED (along the velocity
     and down) and the pitch acceleration at the start, with the controller's command at the
     first sample applied (level, unaccelerated flight with the controller in the loop; the
-    lateral components are reported, not solved: ``rlvsim.sim.trim.trim_in_loop``). ``stages``: the parameter sets solved in turn, each
-    from the previous solution (e.g. first with the feedback off, robust from any guess,
-    then in the case's mode)."""
+    lateral components are reported, not solved: ``rlvsim.sim.trim.trim_in_loop``).
+    ``stages``: the parameter sets solved in turn, each from the previous solution (e.g.
+    first with the feedback off, robust from any guess, then in the case's mode)."""
 
     free: tuple[str, ...]
     stages: tuple[Any, ...]
