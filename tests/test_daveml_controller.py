@@ -125,6 +125,36 @@ def test_step_command_switches_at_its_time():
     assert float(StepCommand(jnp.asarray(1.0)).at(1e9)) == 1.0
 
 
+def test_trim_with_the_controller_off_then_engaged():
+    """``trim_controller = "off"`` (cases 15, 16: NASA's reference implementation trims with
+    SAS and autopilot off): one trim stage with the flags 0, and the run keeps the case's
+    flags with the trimmed inputs, the open-loop trim (case 11's start: README stick
+    0.12964), which the engaged LQR then sees off its design point."""
+    import dataclasses
+
+    from rlvsim.scenario import load_scenario
+    from rlvsim.sim.closed_loop import ClosedLoop
+    from rlvsim.sim.prepare import closed_loop_spec, controller_params
+    from rlvsim.sim.trim import trim_in_loop
+
+    assert controller_params(load_scenario("nesc_case_15"), "daveml")[0].trim_controller == "off"
+    assert controller_params(load_scenario("nesc_case_13p1"), "daveml")[0].trim_controller == "engaged"
+    sc = load_scenario("nesc_case_11")
+    ctrl, untrimmed = controller_params(sc, "daveml")
+    engaged = dataclasses.replace(untrimmed, sas_on=jnp.ones(()), autopilot_on=jnp.ones(()))
+    assert len(ctrl.trim_request(engaged).stages) == 2
+    request = dataclasses.replace(ctrl, trim_controller="off").trim_request(engaged)
+    assert len(request.stages) == 1 and float(request.stages[0].autopilot_on) == 0.0
+    assert float(request.stages[0].sas_on) == 0.0
+    loop = ClosedLoop(plant=sc.plant_params(), x0=sc.initial_state(), cparams=engaged, controller=ctrl,
+                      spec=closed_loop_spec(sc, ctrl.sample_rate))
+    found = trim_in_loop(loop, request, sc.initial_conditions())
+    assert float(found.params.autopilot_on) == 1.0 and float(found.params.sas_on) == 1.0
+    assert float(found.params.long_stick_trim) == found.values["long_stick_trim"]
+    assert found.values["long_stick_trim"] == pytest.approx(0.1296382, rel=0.01)
+    assert math.degrees(found.pitch) == pytest.approx(2.6389, abs=5e-4)
+
+
 def test_the_trim_residual_vanishes_at_the_trim_of_case_11(f16_trim):
     """The trim (Gauss-Newton on level, unaccelerated flight) of the case-11 start, as
     the F-16 cases fly it, has zero longitudinal residual, and lands on NASA's tools

@@ -118,13 +118,15 @@ class DavemlAutopilot(ControllerBase):
     ``file``: a shipped name (``F16_control``, ``F16_gnc``) or a path.
     ``body_rates``: the body rates fed as p, q, r: relative to the Earth (the air
     mass; default), the inertial frame, or local NED. ``trim``: trim the start with the
-    controller in the loop (``trim_request``).
+    controller in the loop (``trim_request``), in the case's mode or, ``trim_controller =
+    "off"``, with SAS and autopilot off.
     """
 
     file: str = "F16_control"
     body_rates: Literal["earth", "inertial", "ned"] = "earth"
     sample_rate: float = 200.0
     trim: bool = True
+    trim_controller: Literal["engaged", "off"] = "engaged"
     name: ClassVar[str] = "daveml"
 
     #: the commands are the parameters'; no attitude reference is tracked
@@ -144,7 +146,8 @@ class DavemlAutopilot(ControllerBase):
                              "body_rates_relative_to = \"ned\" (the trim holds them)")
         model, _ = _compiled(c.file)
         rate = 1.0 / ctx.sample_period if c.sample_rate is None else float(c.sample_rate)
-        ctrl = cls(file=c.file, body_rates=c.body_rates, sample_rate=rate, trim=c.trim)
+        ctrl = cls(file=c.file, body_rates=c.body_rates, sample_rate=rate, trim=c.trim,
+                   trim_controller=c.trim_controller)
         m = ctx.measurement
         # the start's equivalent airspeed: it does not depend on the pitch (V and altitude are held)
         eas = float(m.true_airspeed * jnp.sqrt(m.density / 1.225))
@@ -179,7 +182,8 @@ class DavemlAutopilot(ControllerBase):
             return None
         off = dataclasses.replace(params, sas_on=jnp.zeros(()), autopilot_on=jnp.zeros(()))
         on = bool(float(params.sas_on) or float(params.autopilot_on))
-        return TrimRequest(free=("throttle_trim", "long_stick_trim"), stages=(off, params) if on else (off,))
+        engaged = on and self.trim_controller == "engaged"
+        return TrimRequest(free=("throttle_trim", "long_stick_trim"), stages=(off, params) if engaged else (off,))
 
     def init(self, params: DavemlAutopilotParams, meas: FlightOutputs):
         return jnp.zeros(())  # cross-track distance right of the base-course line (m)
@@ -260,6 +264,12 @@ class DavemlControllerSection(Strict):
     circumnavigator: Literal["north_pole", "equator_date_line"] = "north_pole"
     body_rates: Literal["earth", "inertial", "ned"] = "earth"
     trim: bool = True
+    #: the controller's mode in the trim: ``engaged`` (the case's mode: the trim inputs
+    #: absorb the LQR's offsets from the file's design point, so the start is an
+    #: equilibrium of the closed loop) or ``off`` (SAS and autopilot flags 0, as NASA's
+    #: reference implementation trims cases 15 and 16; the trimmed stick and throttle then
+    #: feed the engaged controller, whose LQR pulls the pitch to the design point at once)
+    trim_controller: Literal["engaged", "off"] = "engaged"
     #: feed the integrated cross-track distance as ``lateralDeviationError`` (else 0)
     cross_track: bool = False
     throttle_trim: Q("dimensionless", ge=0, le=1) = None

@@ -555,6 +555,7 @@ def trim_in_loop(loop, request, initial) -> InLoopTrim:
             if float(jnp.max(jnp.abs(dz))) < request.tol:
                 break
     r, x = _in_loop_residual(stage, initial, free, z)
-    trimmed = dataclasses.replace(stage.cparams, **{name: z[k + 1] for k, name in enumerate(free)})
+    # the run's parameters (the loop's own, which a stage need not be) with the trimmed values
+    trimmed = dataclasses.replace(loop.cparams, **{name: z[k + 1] for k, name in enumerate(free)})
     return InLoopTrim(pitch=float(z[0]), values={name: float(z[k + 1]) for k, name in enumerate(free)},
                       residual=np.asarray(r), state=x, params=trimmed)

@@ -153,12 +153,6 @@ SIDES_WITH: dict[tuple[str, str], tuple[str, str]] = {
               "equals rho V^2 / 2 of its own density and airspeed columns); tool 04's does not (at t = 0 it "
               "is 0.014 psf above rho V^2 / 2 of its own density and the start speed)")
        for c in ("11", "12", "13p1", "13p2", "13p3", "13p4")},
-    ("15", "feVelocity_ft_s_Z"): (
-        "02", "the roll-in of the first 3 s at 89.95 deg N: tools 04 and 05 pitch down 0.058 and 0.033 deg "
-              "in the first 0.5 s, rlvsim and tool 02 by less than 0.003 deg, so rlvsim's sink rate lags tool "
-              "05's by up to 0.21 ft/s, as tool 02's does; from 6 s on rlvsim is tool 05's to 5e-4 (the same "
-              "trim pitch, rates convention and steady circle; no rates convention removes the lag: "
-              "docs/verification.md, 'Rate conventions in case 15')"),
 }
 
 
