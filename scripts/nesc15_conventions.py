@@ -7,7 +7,7 @@ tool 05 (docs/verification.md, "Rate conventions in case 15").
 
 AERO: ``[simulation] aerodynamic_rates`` (air_mass, ned); CONTROLLER: ``[controllers.daveml]
 body_rates`` (earth, inertial, ned). ``air_mass earth`` is the shipped case
-(``rlvsim verify nesc --case 15``), ``ned earth`` is ``--rates nasa``. One run takes
+(``rlvsim verify nesc --case 15``), ``ned earth`` is ``--rates ned``. One run takes
 4-7 minutes on a shared 2-core machine.
 """
 

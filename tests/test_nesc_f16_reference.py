@@ -55,7 +55,7 @@ def test_tool_04_dynamic_pressure_is_not_half_rho_v2_at_the_start():
 
 
 def test_rate_convention_is_a_setting_of_the_check_cases():
-    """``rates="nasa"`` sets ``[simulation] aerodynamic_rates = "ned"`` on the case (the
+    """``rates="ned"`` sets ``[simulation] aerodynamic_rates = "ned"`` on the case (the
     default keeps the air mass); an unknown convention is refused, by the API and the CLI."""
     from typer.testing import CliRunner
 
@@ -63,13 +63,13 @@ def test_rate_convention_is_a_setting_of_the_check_cases():
     from rlvsim.verify.nesc import case_scenario
 
     assert case_scenario(15).spec.simulation.aerodynamic_rates == "air_mass"
-    nasa = case_scenario(15, "nasa")
-    assert nasa.spec.simulation.aerodynamic_rates == "ned" and nasa.plant_params().aerodynamic_rates == "ned"
-    with pytest.raises(ValueError, match="allowed: physical, nasa"):
-        case_scenario(15, "ned")
-    result = CliRunner().invoke(app, ["verify", "nesc", "--case", "15", "--rates", "ned"])
+    ned = case_scenario(15, "ned")
+    assert ned.spec.simulation.aerodynamic_rates == "ned" and ned.plant_params().aerodynamic_rates == "ned"
+    with pytest.raises(ValueError, match="allowed: air_mass, ned"):
+        case_scenario(15, "nasa")
+    result = CliRunner().invoke(app, ["verify", "nesc", "--case", "15", "--rates", "nasa"])
     # a usage error before any case is flown (exit 2), never an internal error
-    assert result.exit_code == 2 and "--rates: 'ned'; allowed: physical, nasa" in result.output
+    assert result.exit_code == 2 and "--rates: 'nasa'; allowed: air_mass, ned" in result.output
     assert "internal error" not in result.output
 
 

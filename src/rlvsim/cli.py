@@ -402,10 +402,10 @@ def verify_nesc(
     case: Optional[str] = typer.Option(None, "--case", help="One check case: 1..10, 11, 12, 13p1..13p4, 15, 16 "
                                                            "(default: all)."),
     out: Path = typer.Option(Path("results/nesc"), "--out", "-o", help="Folder for nesc_case_NN.csv."),
-    rates: str = typer.Option("physical", "--rates",
-                              help="Body rates fed to the aerodynamic model: 'physical' "
-                                   "(relative to the air mass, the default) or 'nasa' (relative to local NED, "
-                                   "as the NASA tools do)."),
+    rates: str = typer.Option("air_mass", "--rates",
+                              help="Body rates fed to the aerodynamic model ([simulation] aerodynamic_rates): "
+                                   "'air_mass' (relative to the air mass, the default, as NASA's tools 04 and 05 "
+                                   "do) or 'ned' (relative to local NED)."),
 ):
     """Fly NASA's NESC atmospheric check cases 1-16 and compare with the NASA tools."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn

@@ -81,29 +81,30 @@ TRIMS: dict = {}
 CHUNK_BLOCKS = 100
 
 
-#: How the body rates are fed to the aerodynamic model: ``"physical"`` (rlvsim's default:
-#: relative to the air mass, i.e. the Earth in still air; NASA's tools 04 and 05 do the
-#: same, tests/test_nesc_f16_reference.py) or ``"nasa"`` (relative to local NED, the
-#: convention issue 17 attributed to the NASA tools; the two differ by the transport rate,
+#: How the body rates are fed to the aerodynamic model, the values of ``[simulation]
+#: aerodynamic_rates``: ``"air_mass"`` (rlvsim's default: relative to the air mass, i.e.
+#: the Earth in still air; NASA's tools 04 and 05 do the same, their start loads show it,
+#: tests/test_nesc_f16_reference.py) or ``"ned"`` (relative to local NED, the convention
+#: issue 17 attributed to the NASA tools; the two differ by the transport rate,
 #: 0.03 rad/s near the pole of case 15; docs/verification.md, "Rate conventions in case
 #: 15"). The F-16's control laws are fed the rates relative to the Earth in both
 #: (``[controllers.daveml] body_rates``).
-RATE_CONVENTIONS = ("physical", "nasa")
+RATE_CONVENTIONS = ("air_mass", "ned")
 
 
-def case_scenario(case, rates: str = "physical"):
-    """The shipped scenario of NESC case ``case``; ``rates="nasa"`` feeds the aerodynamic
+def case_scenario(case, rates: str = "air_mass"):
+    """The shipped scenario of NESC case ``case``; ``rates="ned"`` feeds the aerodynamic
     model the body rates relative to local NED (``[simulation] aerodynamic_rates``)."""
     if rates not in RATE_CONVENTIONS:
         raise ValueError(f"rates: {rates!r}; allowed: {', '.join(RATE_CONVENTIONS)}")
     path = resolve_scenario_path(case_name(case))
     data = load_toml(path)
-    if rates == "nasa":
-        data["simulation"] = {**data["simulation"], "aerodynamic_rates": "ned"}
+    if rates != "air_mass":
+        data["simulation"] = {**data["simulation"], "aerodynamic_rates": rates}
     return scenario_from_dict(data, base_dir=path.parent, source=str(path))
 
 
-def run_case(case, rates: str = "physical") -> pd.DataFrame:
+def run_case(case, rates: str = "air_mass") -> pd.DataFrame:
     """Fly NESC case ``case`` and return its NESC-format history: through the one closed
     loop, with the case's DAVE-ML controller (``[controllers.daveml]``) in chunks, or open
     loop. ``rates``: the convention of the body rates fed to the aerodynamics and the
@@ -135,7 +136,7 @@ def write_case_csv(frame: pd.DataFrame, case, out_dir: str | Path) -> Path:
     return path
 
 
-def verify_case(case, out_dir: str | Path | None = None, rates: str = "physical") -> list[VariableComparison]:
+def verify_case(case, out_dir: str | Path | None = None, rates: str = "air_mass") -> list[VariableComparison]:
     frame = run_case(case, rates)
     if out_dir is not None:
         write_case_csv(frame, case, out_dir)
