@@ -403,7 +403,7 @@ def verify_nesc(
                                                            "(default: all)."),
     out: Path = typer.Option(Path("results/nesc"), "--out", "-o", help="Folder for nesc_case_NN.csv."),
     rates: str = typer.Option("air_mass", "--rates",
-                              help="Body rates fed to the aerodynamic model ([simulation] aerodynamic_rates): "
+                              help="Body rates fed to the aerodynamic model (the scenario setting simulation.aerodynamic_rates): "
                                    "'air_mass' (relative to the air mass, the default, as NASA's tools 04 and 05 "
                                    "do) or 'ned' (relative to local NED)."),
 ):
