@@ -15,6 +15,7 @@ Every number in the report comes from the runs: nothing is typed in.
 
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 
@@ -38,10 +39,8 @@ def effectiveness(ds, vehicle=None) -> np.ndarray:
     row = Euler-angle channel (roll, pitch, yaw), column = deflection channel (aileron,
     elevator, rudder). ``vehicle``: the nominal vehicle (default: the run's ``vehicle``
     attribute, loaded)."""
-    import jax
     import jax.numpy as jnp
 
-    from rlvsim.dynamics.attitude_model import attitude_model
     from rlvsim.dynamics.outputs import FlightOutputs
     from rlvsim.vehicle import load_vehicle
 
@@ -64,8 +63,18 @@ def effectiveness(ds, vehicle=None) -> np.ndarray:
         gravity=zero, density=col("air_density"), speed_of_sound=col("speed_of_sound"),
         pressure=col("air_pressure"), temperature=col("air_temperature"), aero_force_B=zero3,
         aero_moment_B=zero3)
-    g = jax.jit(jax.vmap(lambda m: attitude_model(vehicle, m)[1]))(meas)
-    return np.asarray(g)
+    return np.asarray(_g_along()(vehicle, meas))
+
+
+@functools.lru_cache(maxsize=None)
+def _g_along():
+    """``(vehicle, meas) -> g`` at each sample of a batch of ``FlightOutputs``, jitted once
+    for every run of the report (compiled per vehicle and run length, not per call)."""
+    import jax
+
+    from rlvsim.dynamics.attitude_model import attitude_model
+
+    return jax.jit(jax.vmap(lambda v, m: attitude_model(v, m)[1], in_axes=(None, 0)))
 
 
 def descent_profile(ds, vehicle=None) -> dict:
@@ -205,6 +214,10 @@ def descent_report(runs: dict, out, title: str | None = None, vehicle=None) -> d
     for name, run in runs.items():
         if "error" not in _dataset(run):
             raise ValueError(f"descent_report: the run of {name} recorded no tracking error (no attitude reference)")
+    if vehicle is None:  # one scenario, one vehicle: loaded once, so its g compiles once for all runs
+        from rlvsim.vehicle import load_vehicle
+
+        vehicle = load_vehicle(str(_dataset(next(iter(runs.values()))).attrs["vehicle"]))
     profiles = {name: descent_profile(run, vehicle) for name, run in runs.items()}
     table = descent_table(profiles, runs)
     title = title or f"{scenario}: dynamic pressure, control effectiveness and tracking errors"
