@@ -48,7 +48,15 @@ def test_short_closed_loops_complete_and_follow_the_roll_step(controller):
     pitch = np.asarray(ds["pitch"])
     t = np.asarray(ds["time"])
     assert abs(roll[t <= 0.5]).max() < 0.05  # trimmed: nothing moves before the step
-    assert 1.5 < roll[-1] < 6.0  # following the step
+    # the command is the 5-deg step through the prefilter (wn 4 rad/s, zeta 0.8), by hand:
+    # 5 (1 - exp(-zeta wn tau) (cos(wd tau) + zeta wn / wd sin(wd tau))), wd = wn sqrt(1 - zeta^2)
+    tau = np.clip(t - 0.5, 0.0, None)
+    wn, zeta = 4.0, 0.8
+    wd = wn * math.sqrt(1.0 - zeta**2)
+    step = 5.0 * (1.0 - np.exp(-zeta * wn * tau) * (np.cos(wd * tau) + zeta * wn / wd * np.sin(wd * tau)))
+    np.testing.assert_allclose(np.asarray(ds["command"])[:, 0], step, atol=1e-9)
+    assert step[-1] > 4.9  # the step is nearly complete at 1.5 s: the roll must have moved
+    assert abs(roll - step).max() < 1.0  # following it (without control the roll stays at 0)
     assert abs(pitch - 3.87516).max() < 0.5
     mach = np.asarray(ds["mach"])
     assert 0.77 < mach[-1] < 0.8  # it glides and decelerates, inside the envelope
