@@ -124,3 +124,77 @@ def test_the_navigation_attitude_comes_before_the_gyros_and_measurement_last():
                 measurement={"attitude_noise_std": {"value": [0.01, 0.01, 0.01], "unit": "deg"}})
     loop = prepare(sc, "pid")
     assert [c.key for c in loop.realism.parts] == ["navigation", "gyro", "deflection_sensor", "measurement"]
+
+
+# --- switched off: built, drawing its numbers, not acting ------------------------------
+
+_GUST = {"amplitude": {"value": [0.0, 2.0, 10.0], "unit": "m/s"}, "length": {"value": 100.0, "unit": "m"},
+         "start": {"value": 0.02, "unit": "s"}}
+_NOISY = {"angle_random_walk": {"value": 50.0, "unit": "deg/h^0.5"}, "turn_on_bias": {"value": 500.0, "unit": "deg/h"}}
+
+
+def _true_path(sc):
+    import rlvsim
+
+    r = rlvsim.simulate(sc, "pid")
+    assert r.completed
+    ds = r.dataset
+    return {k: ds[k].values for k in ("attitude", "body_rate", "deflection", "deflection_command") if k in ds}, ds
+
+
+def _same_bits(a: dict, b: dict):
+    assert a.keys() == b.keys()
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+def test_a_switched_off_component_passes_its_input_through_bit_for_bit():
+    """Measurement and command components switched off (``off``) fly the flight without
+    them bit for bit, and the turbulence that stays on draws the same numbers; the gyro's
+    records are NaN (it did not act). Switched on, they change the flight."""
+    on = {"gust": _GUST, "turbulence": {"intensity": "severe"}, "gyro": _NOISY,
+          "computation": {"delay": {"value": 0.004, "unit": "s"}}}
+    with_off, ds = _true_path(_case2(0.3, realism={**on, "off": ["gyro", "computation"]}))
+    without, _ = _true_path(_case2(0.3, realism={"gust": _GUST, "turbulence": {"intensity": "severe"}}))
+    _same_bits(with_off, without)
+    assert np.all(np.isnan(ds["gyro_bias"].values))
+    acting, _ = _true_path(_case2(0.3, realism=on))
+    assert np.max(np.abs(acting["deflection_command"] - without["deflection_command"])) > 1e-6
+
+
+def test_every_component_switched_off_is_the_ideal_flight_bit_for_bit():
+    """The environment's inputs of switched-off components are the neutral ones (no gust,
+    density factor 1): the flight is the ideal one, bit for bit."""
+    table = {"density": {"altitudes": {"value": [0.0, 50.0], "unit": "km"},
+                         "sigma": {"value": [5.0, 20.0], "unit": "percent"},
+                         "correlation_length": {"value": 1.0, "unit": "km"}},
+             "turbulence": {"intensity": "severe"}, "navigation": {"error_std": {"value": [1.0, 1.0, 1.0], "unit": "deg"},
+                            "correlation_time": {"value": [10.0, 10.0, 10.0], "unit": "s"}},
+             "deflection_sensor": {"noise_std": {"value": [0.5, 0.5, 0.5], "unit": "deg"},
+                                   "delay": {"value": 0.004, "unit": "s"}}}
+    off, _ = _true_path(_case2(0.3, realism={**table, "off": list(table)}))
+    ideal, _ = _true_path(_case2(0.3))
+    _same_bits(off, ideal)
+
+
+def test_a_plant_stage_component_switched_off_leaves_the_plant_as_the_vehicle_file_gives_it():
+    import jax
+
+    from rlvsim.sim.prepare import prepare
+
+    act = {"natural_frequency": {"value": [8.0, 8.0, 8.0], "unit": "Hz"}, "damping": {"value": [0.7, 0.7, 0.7], "unit": "1"}}
+    off = prepare(_case2(realism={"actuator": act, "gust": _GUST, "off": ["actuator"]}), "pid").plant
+    ideal = prepare(_case2(), "pid").plant
+    assert prepare(_case2(realism={"actuator": act}), "pid").plant.vehicle.actuators.natural_frequency is not None
+    assert jax.tree_util.tree_structure(off) == jax.tree_util.tree_structure(ideal)
+    for a, b in zip(jax.tree_util.tree_leaves(off), jax.tree_util.tree_leaves(ideal)):
+        np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("off, message", [(["wind"], "unknown component 'wind'"),
+                                          (["gyro"], "its section [realism.gyro] is not given"),
+                                          (["gust", "gust"], "named twice")])
+def test_off_names_components_given_in_the_table(off, message):
+    with pytest.raises(InputError) as err:
+        _case2(realism={"gust": _GUST, "off": off})
+    assert "realism" in str(err.value) and message in str(err.value)

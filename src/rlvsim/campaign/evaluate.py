@@ -25,7 +25,7 @@ from rlvsim.campaign.suite import Suite, load_suite
 from rlvsim.config import InputError
 
 #: a level's keys that are not components
-_NOT_COMPONENTS = ("seed",)
+_NOT_COMPONENTS = ("seed", "off")
 
 
 @dataclasses.dataclass
@@ -59,7 +59,8 @@ def _store_name(entry: str, level: str, without: str | None = None) -> str:
 
 def components_of(level_table: dict) -> list[str]:
     """The components a level switches on, in the order of its table."""
-    return [k for k, v in level_table.items() if k not in _NOT_COMPONENTS and v]
+    off = level_table.get("off", [])
+    return [k for k, v in level_table.items() if k not in _NOT_COMPONENTS and v and k not in off]
 
 
 def parameter_labels(controller_params: dict | None) -> dict:
@@ -102,14 +103,34 @@ def evaluate(suite: Suite | str, controllers: list[str], out, *, runs: int | Non
         ab_suite = suite if ablation_runs is None else Suite(suite.spec, suite.raw, suite.base_dir, suite.source,
                                                              runs=ablation_runs)
         for entry, level in suite.cases():
-            if not suite.ablated(entry):
+            if not suite.ablated(entry) or not suite.ablated_level(level):
                 continue
             table = suite.levels[level]
             for comp in components_of(table):
-                reduced = {k: v for k, v in table.items() if k != comp}
+                # switched off, not deleted: the same random numbers and, but for a plant-stage
+                # component, the same compiled program as the level (rlvsim.realism.build_chain)
+                reduced = {**table, "off": [*table.get("off", []), comp]}
                 plan.append((entry, level, comp, ab_suite.campaign(entry, level, controllers, realism=reduced,
                                                                     controller_params=labels)))
     cases = []
+    cluster = None
+    if workers != 0 and scheduler is None and plan:  # one local cluster for every campaign
+        from rlvsim.campaign.execute import local_cluster
+
+        cluster = local_cluster(workers)
+        scheduler = cluster.scheduler_address
+    try:
+        _fly(plan, out, controllers, workers, scheduler, progress, cases)
+    finally:
+        if cluster is not None:
+            cluster.close()
+    ev = Evaluation(suite=suite.name, controllers=list(controllers), out=str(out), cases=cases,
+                    wall_s=time.perf_counter() - t0, runs=int(np.sum([c.runs for *_, c in plan])))
+    (out / "evaluation.json").write_text(ev.to_json())
+    return ev
+
+
+def _fly(plan, out: Path, controllers, workers, scheduler, progress, cases):
     for i, (entry, level, without, campaign) in enumerate(plan):
         folder = out / ("stores" if without is None else "ablation")
         folder.mkdir(parents=True, exist_ok=True)
@@ -121,7 +142,3 @@ def evaluate(suite: Suite | str, controllers: list[str], out, *, runs: int | Non
         run_campaign(campaign, path, workers=workers, scheduler=scheduler, progress=progress)
         cases.append(CaseStore(entry=entry.name, level=level, without=without, store=str(path),
                                wall_s=time.perf_counter() - t))
-    ev = Evaluation(suite=suite.name, controllers=list(controllers), out=str(out), cases=cases,
-                    wall_s=time.perf_counter() - t0, runs=int(np.sum([c.runs for *_, c in plan])))
-    (out / "evaluation.json").write_text(ev.to_json())
-    return ev

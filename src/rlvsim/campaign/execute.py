@@ -194,16 +194,25 @@ def worker_environment() -> dict:
     return env
 
 
+def local_cluster(workers: int | None = None):
+    """A Dask cluster of ``workers`` processes on this machine (default: one per core), one
+    XLA thread each. It is bound to the loopback interface: the scheduler and workers
+    unpickle what they receive, so no other machine may reach them (docs/campaigns.md,
+    Security). ``rlvsim evaluate`` keeps one for all its campaigns: the workers keep
+    their compiled kernels from case to case."""
+    from distributed import LocalCluster
+
+    n = workers if workers is not None else (os.cpu_count() or 1)
+    return LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                        host="127.0.0.1", silence_logs=40, env=worker_environment())
+
+
 def _run_on_dask(store, pending, runs_of, payload, workers, scheduler, write):
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import Client, as_completed
 
     cluster = None
     if scheduler is None:
-        n = workers if workers is not None else (os.cpu_count() or 1)
-        # bound to the loopback interface: the scheduler and workers unpickle what they receive,
-        # so no other machine may reach them (docs/campaigns.md, Security)
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                               host="127.0.0.1", silence_logs=40, env=worker_environment())
+        cluster = local_cluster(workers)
         client = Client(cluster)
     else:
         try:

@@ -56,6 +56,8 @@ class SuiteInfo(Strict):
     #: the entries whose realistic levels are flown again with one component off at a time
     #: (default: every entry flown at ``ideal`` and another level)
     ablation_entries: list[str] | None = None
+    #: the levels so flown again (default: every level with components)
+    ablation_levels: list[str] | None = None
     #: the runs of each ablation (default: the case's)
     ablation_runs: int | None = Field(default=None, ge=1, le=1_000_000)
     #: store each run's histories every this many seconds, for the report's envelopes
@@ -139,6 +141,10 @@ class Suite:
                                         f"{', '.join(self.levels)}")
             if len(set(e.levels)) != len(e.levels):
                 raise InputError.at(source, f"entry[{i}].levels", "a level is named twice")
+        for j, name in enumerate(spec.suite.ablation_levels or []):
+            if name not in spec.levels:
+                raise InputError.at(source, f"suite.ablation_levels[{j}]", f"unknown level {name!r}; allowed: "
+                                    f"{', '.join(spec.levels)}")
         for j, name in enumerate(spec.suite.ablation_entries or []):
             if name not in names:
                 raise InputError.at(source, f"suite.ablation_entries[{j}]", f"unknown entry {name!r}; allowed: "
@@ -186,6 +192,11 @@ class Suite:
         """Whether ``entry``'s realistic levels are flown again one component off at a time."""
         chosen = self.spec.suite.ablation_entries
         return len(entry.levels) > 1 and "ideal" in entry.levels and (chosen is None or entry.name in chosen)
+
+    def ablated_level(self, level: str) -> bool:
+        """Whether ``level`` is flown again one component off at a time (an ablated entry's)."""
+        chosen = self.spec.suite.ablation_levels
+        return chosen is None or level in chosen
 
     def cases(self) -> list[tuple[SuiteEntry, str]]:
         """Every (entry, level) the suite flies, in file order."""

@@ -145,10 +145,29 @@ def components() -> dict[str, type]:
 @pytree_dataclass
 class ChainParams:
     """The numbers of a flight's components: the random seed (an integer, traced: a
-    campaign gives each run its own) and each component's parameters, in chain order."""
+    campaign gives each run its own), each component's parameters, in chain order, and
+    whether each acts (``enabled``: 1.0 on, 0.0 switched off; traced, so a flight with a
+    component switched off is the same compiled program as the flight with it on; None:
+    every component acts)."""
 
     seed: jnp.ndarray
     parts: tuple
+    enabled: tuple | None = None
+
+
+def _select(on, new, old):
+    """``new`` where the component acts (``on`` 1.0), else ``old``, leaf by leaf: the bits
+    of ``old`` exactly when it is switched off."""
+    if on is None:
+        return new
+    return jax.tree_util.tree_map(lambda a, b: jnp.where(on > 0.5, a, b), new, old)
+
+
+def _nan_unless(on, records: dict) -> dict:
+    """A switched-off component's own records: NaN (it did not act)."""
+    if on is None:
+        return records
+    return {k: jnp.where(on > 0.5, v, jnp.nan) for k, v in records.items()}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -159,6 +178,10 @@ class Chain:
 
     def _of(self, stage: str):
         return [(i, c) for i, c in enumerate(self.parts) if c.stage == stage]
+
+    @staticmethod
+    def _on(params: ChainParams, i: int):
+        return None if params.enabled is None else params.enabled[i]
 
     @property
     def changes_measurement(self) -> bool:
@@ -184,7 +207,8 @@ class Chain:
     def configure(self, params: ChainParams, plant):
         """The plant with every plant-stage component applied (host side, at prepare)."""
         for i, c in self._of("plant"):
-            plant = c.configure(params.parts[i], plant)
+            if self._on(params, i) is None or float(self._on(params, i)) > 0.5:  # switched off: not applied
+                plant = c.configure(params.parts[i], plant)
         return plant
 
     def init(self, params: ChainParams, meas0) -> tuple:
@@ -199,8 +223,12 @@ class Chain:
         records: dict = {}
         for i, c in self._of("environment"):
             states[i], contrib, rec = c.environment(params.parts[i], states[i], t, meas)
+            on = self._on(params, i)
+            rec = _nan_unless(on, rec)
             for name, value in contrib.items():
                 how = ENVIRONMENT_INPUTS[name]
+                if on is not None:  # switched off: the neutral input (no gust, density factor 1)
+                    value = jnp.where(on > 0.5, value, jnp.zeros_like(value) if how == "add" else jnp.ones_like(value))
                 if name not in inputs:
                     inputs[name] = value
                 else:
@@ -214,8 +242,10 @@ class Chain:
         records: dict = {}
         seen = meas
         for i, c in self._of("measurement"):
-            states[i], seen, rec = c.measure(params.parts[i], states[i], t, seen)
-            records.update(rec)
+            on = self._on(params, i)
+            states[i], new, rec = c.measure(params.parts[i], states[i], t, seen)
+            seen = _select(on, new, seen)
+            records.update(_nan_unless(on, rec))
         if self.changes_measurement:
             for name, (field, *_rest) in MEASURED.items():
                 records[name] = (jnp.stack([seen.roll, seen.pitch, seen.yaw]) if field == "attitude"
@@ -226,8 +256,10 @@ class Chain:
         states = list(states)
         records: dict = {}
         for i, c in self._of("command"):
-            states[i], u, rec = c.command(params.parts[i], states[i], u)
-            records.update(rec)
+            on = self._on(params, i)
+            states[i], new, rec = c.command(params.parts[i], states[i], u)
+            u = _select(on, new, u)
+            records.update(_nan_unless(on, rec))
         return tuple(states), u, records
 
 
@@ -235,11 +267,18 @@ def with_seed(params: ChainParams, seed) -> ChainParams:
     return replace(params, seed=jnp.asarray(seed))
 
 
-def build_chain(sections: dict, ctx: RealismContext, extra: tuple = (), seed: int = 0):
+def build_chain(sections: dict, ctx: RealismContext, extra: tuple = (), seed: int = 0, off=()):
     """``(Chain, ChainParams)`` of the validated ``[realism]`` sections (``key ->
-    section``; absent or None: off) plus ``extra`` built parts ``(component, params)``
-    (the scenario's ``[measurement]``, applied after the realism's own measurement
-    components), or ``(None, None)`` when nothing is on."""
+    section``; absent or None: not there) plus ``extra`` built parts ``(component,
+    params)`` (the scenario's ``[measurement]``, applied after the realism's own
+    measurement components), or ``(None, None)`` when there is none.
+
+    ``off``: keys of given sections that are switched off. Such a component is built and
+    draws its random numbers as when on, but does not act: what it would change passes
+    through bit for bit (its records are NaN). The flight is then the same compiled
+    program as with it on (the switch is a number, ``ChainParams.enabled``), and every
+    other component's numbers are unchanged. A plant-stage component switched off is not
+    applied to the plant (a plant without it is another program)."""
     table = components()
     built = []
     for key, cls in table.items():
@@ -250,5 +289,11 @@ def build_chain(sections: dict, ctx: RealismContext, extra: tuple = (), seed: in
     ordered = sorted([*built, *extra], key=lambda cp: (STAGES.index(cp[0].stage), cp[0].order, cp[0].key))
     if not ordered:
         return None, None
+    unknown = sorted(set(off) - {c.key for c, _ in built})
+    if unknown:
+        raise ValueError(f"off: {', '.join(unknown)} is not a component given here; allowed: "
+                         + (", ".join(c.key for c, _ in built) or "none"))
+    enabled = tuple(jnp.asarray(0.0 if c.key in off else 1.0) for c, _ in ordered)
     return Chain(parts=tuple(c for c, _ in ordered)), ChainParams(seed=jnp.asarray(seed),
-                                                                    parts=tuple(p for _, p in ordered))
+                                                                    parts=tuple(p for _, p in ordered),
+                                                                    enabled=enabled)

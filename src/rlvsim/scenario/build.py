@@ -150,14 +150,14 @@ class Scenario:
         extra = measurement_part(*self.sensor(dt_sample))
         if r is None and not extra:
             return plant, None, None
-        sections = {} if r is None else {k: getattr(r, k) for k in type(r).model_fields if k != "seed"}
+        sections = {} if r is None else {k: getattr(r, k) for k in type(r).model_fields if k not in ("seed", "off")}
         seed = r.seed if r is not None and r.seed is not None else (m.seed if m is not None else 0)
         out0 = evaluate(t0, self.initial_state(), plant_input(), plant)[1]
         ctx = RealismContext(dt_sample=float(dt_sample), plant=plant, initial_outputs=out0, t0=t0,
                               step=float(self.spec.simulation.step), source=self.source)
         origin, where = getattr(self, "realism_origin", (self.source, "realism"))
         try:
-            chain, params = build_chain(sections, ctx, extra=extra, seed=seed)
+            chain, params = build_chain(sections, ctx, extra=extra, seed=seed, off=() if r is None else tuple(r.off))
         except InputError as exc:
             if not exc.problems:
                 raise

@@ -235,10 +235,26 @@ def _realism_section():
 
     from rlvsim.realism import components
 
-    fields = {"seed": (int | None, Field(default=None, ge=0, le=2**63 - 1))}
+    fields = {"seed": (int | None, Field(default=None, ge=0, le=2**63 - 1)),
+              # components given here that are switched off (built, not acting: rlvsim.realism.build_chain)
+              "off": (list[str], Field(default_factory=list))}
     for key, cls in components().items():
         fields[key] = (cls.Section | None, None)
-    return create_model("RealismSection", __base__=Strict, **fields)
+
+    def _off_given(model):
+        keys = list(components())
+        for name in model.off:
+            if name not in keys:
+                raise ValueError(f"off: unknown component {name!r}; allowed: {', '.join(keys)}")
+            section = getattr(model, name)
+            if section is None or (isinstance(section, list) and not section):
+                raise ValueError(f"off: {name!r} is switched off but its section [realism.{name}] is not given")
+        if len(set(model.off)) != len(model.off):
+            raise ValueError("off: a component is named twice")
+        return model
+
+    return create_model("RealismSection", __base__=Strict,
+                        __validators__={"_off_given": model_validator(mode="after")(_off_given)}, **fields)
 
 
 RealismSection = _realism_section()
