@@ -104,6 +104,56 @@ def test_a_failed_run_is_never_dropped_and_counts_as_infinitely_bad():
     assert row["replay"] == "rlvsim campaign replay S.zarr 1 --controller x"
 
 
+FUSSY = """
+import dataclasses
+from typing import ClassVar
+
+from rlvsim.control.base import ControllerBase
+
+
+@dataclasses.dataclass(frozen=True)
+class Fussy(ControllerBase):
+    name: ClassVar[str] = "fussy"
+
+    @classmethod
+    def build(cls, parameters, ctx):
+        raise ValueError("this vehicle has no body flap")
+
+    def init(self, params, meas):
+        return None
+
+    def step(self, params, state, t, meas, ref):
+        raise NotImplementedError
+"""
+
+
+def test_a_controller_that_cannot_be_set_up_fails_its_runs_and_the_others_fly(tmp_path):
+    from rlvsim.analysis.scorecard import case_card, runs_table
+    from rlvsim.campaign.execute import run_campaign
+    from rlvsim.campaign.store import CampaignStore
+    from rlvsim.sim.status import Status
+
+    (tmp_path / "fussy.py").write_text(FUSSY)
+    fussy = f"{tmp_path / 'fussy.py'}:Fussy"
+    suite = load_suite(_write(tmp_path))
+    entry = suite.spec.entry[0]
+    campaign = suite.campaign(entry, "ideal", ["pid", fussy])
+    with pytest.raises(InputError, match="body flap"):  # a campaign reports it ...
+        run_campaign(campaign, tmp_path / "raise.zarr", workers=0, progress=False)
+    run_campaign(campaign, tmp_path / "s.zarr", workers=0, progress=False, keep_setup_errors=True)  # ... evaluate flies on
+    with CampaignStore.open(tmp_path / "s.zarr") as store:
+        ds = store.dataset()
+        errors = store.setup_errors()
+    status = ds["status"].values
+    assert list(status[0]) == [0, 0] and list(status[1]) == [int(Status.SETUP_FAILED)] * 2
+    assert np.all(np.isnan(ds["max_abs_error_deg"].values[1])) and np.all(np.isfinite(ds["max_abs_error_deg"].values[0]))
+    assert "fussy.py" in errors[fussy] and "body flap" in errors[fussy]  # at the user's file
+    rows = {r["controller"]: r for r in case_card(runs_table(str(tmp_path / "s.zarr"), suite.spec.criteria),
+                                                   "c2@ideal", "c2", "ideal", "s.zarr")}
+    assert rows[fussy]["pass_rate"] == 0.0 and rows[fussy]["status:SETUP_FAILED"] == 2  # counted, not dropped
+    assert "body flap" in rows[fussy]["setup_error"] and rows["pid"]["setup_error"] == ""
+
+
 @pytest.mark.slow
 def test_evaluate_writes_a_scorecard_computed_from_its_stores(tmp_path):
     from rlvsim.analysis.scorecard import RUN_METRICS, runs_table, scorecard, write_scorecard

@@ -67,6 +67,7 @@ def runs_table(store_path: str, criteria) -> "pd.DataFrame":  # noqa: F821
 
     with CampaignStore.open(store_path) as store:
         ds = store.dataset()
+        setup_errors = store.setup_errors()
     rows = []
     draws = [str(d) for d in ds["draw"].values]
     for ci, ctrl in enumerate(ds["controller"].values):
@@ -74,7 +75,7 @@ def runs_table(store_path: str, criteria) -> "pd.DataFrame":  # noqa: F821
         for r in range(status.shape[0]):
             ok = status[r] == 0
             row = {"controller": str(ctrl), "run": int(ds["run"].values[r]), "status": int(status[r]),
-                   "t_fail_s": float(ds["t_fail_s"].values[ci, r])}
+                   "t_fail_s": float(ds["t_fail_s"].values[ci, r]), "setup_error": setup_errors.get(str(ctrl), "")}
             for key, (var, _unit, _label) in RUN_METRICS.items():
                 v = ds[var].values[ci, r]
                 row[key] = float(np.nanmax(v)) if ok and np.any(np.isfinite(v)) else math.inf
@@ -126,6 +127,7 @@ def case_card(runs, case: str, entry: str, level: str, store: str) -> list[dict]
         row["worst_error_deg"] = float(worst["error_deg"])
         row["worst_draws"] = "; ".join(f"{k[5:]}={worst[k]:.6g}" for k in g.columns if k.startswith("draw:"))
         row["replay"] = f"rlvsim campaign replay {store} {int(worst['run'])} --controller {ctrl}"
+        row["setup_error"] = str(g["setup_error"].iloc[0]) if "setup_error" in g else ""  # why it was not flown
         out.append(row)
     return out
 
@@ -357,6 +359,10 @@ def write_scorecard(card: Scorecard, out, suite_name: str, evaluation=None) -> d
           _md_table(card.ranking, list(card.ranking.columns)), "", "## Per entry", "",
           _md_table(card.cards, _CARD_COLUMNS), "", "## Why the ranking changes", ""]
     md += [f"- {s}" for s in card.sentences] or ["(no entry is flown at `ideal` and another level)"]
+    not_flown = card.cards[card.cards["setup_error"].astype(bool)] if "setup_error" in card.cards else card.cards[:0]
+    if len(not_flown):  # counted above as failures (SETUP_FAILED); here is why
+        md += ["", "## Not flown: the controller could not be set up", ""]
+        md += [f"- {r.controller} on {r.case}: {r.setup_error}" for r in not_flown.itertuples()]
     (out / "scorecard.md").write_text("\n".join(md) + "\n")
     (out / "ranking.md").write_text(f"# Ranking: {suite_name}\n\nScore weights: {weights}.\n\n"
                                     + _md_table(card.ranking, list(card.ranking.columns)) + "\n")

@@ -139,6 +139,7 @@ def _fly(plan, out: Path, controllers, workers, scheduler, progress, cases):
             what = f"{entry.name} at {level}" + (f" without {without}" if without else "")
             print(f"[{i + 1}/{len(plan)}] {what}: {campaign.runs} runs x {len(controllers)} controllers", flush=True)
         t = time.perf_counter()
-        run_campaign(campaign, path, workers=workers, scheduler=scheduler, progress=progress)
+        # a controller that cannot be set up for a case fails its runs there (Status.SETUP_FAILED), the rest fly
+        run_campaign(campaign, path, workers=workers, scheduler=scheduler, progress=progress, keep_setup_errors=True)
         cases.append(CaseStore(entry=entry.name, level=level, without=without, store=str(path),
                                wall_s=time.perf_counter() - t))

@@ -26,20 +26,30 @@ from rlvsim.config import InputError
 R2D = 180.0 / math.pi
 
 
-def compute_chunk(payload_json: str, controller: str, start: int, stop: int, pad_to: int) -> dict:
+def compute_chunk(payload_json: str, controller: str, start: int, stop: int, pad_to: int,
+                  keep_setup_errors: bool = False) -> dict:
     """Fly runs ``start .. stop - 1`` of a campaign with ``controller``; the store's arrays out.
 
     Pure function of its arguments: any process computes the same numbers.
+    ``keep_setup_errors``: a controller that cannot be set up or traced for the case (an
+    ``InputError``: its parameters, its design, a mistake at its line) gives
+    ``{"setup_error": message}`` instead of raising; the driver records its runs as
+    ``Status.SETUP_FAILED``.
     """
     from rlvsim._cache import enable_compilation_cache
     from rlvsim.campaign.draws import draws_si
     from rlvsim.campaign.kernel import kernel_for
 
     enable_compilation_cache()
-    kernel = kernel_for(payload_json, controller)
-    runs = np.arange(start, stop)
-    values = draws_si(kernel.campaign, runs)
-    return chunk_result(kernel, values, kernel(values, runs, pad_to))
+    try:
+        kernel = kernel_for(payload_json, controller)
+        runs = np.arange(start, stop)
+        values = draws_si(kernel.campaign, runs)
+        return chunk_result(kernel, values, kernel(values, runs, pad_to))
+    except InputError as exc:
+        if not keep_setup_errors:
+            raise
+        return {"setup_error": str(exc)}
 
 
 def chunk_result(kernel, values: np.ndarray, rec: dict) -> dict:
@@ -111,7 +121,7 @@ class _Progress:
 
 def run_campaign(campaign: Campaign, store_path, *, workers: int | None = None, chunk_size: int | None = None,
                  scheduler: str | None = None, progress: bool = True,
-                 on_chunk: Callable[[int], None] | None = None) -> CampaignSummary:
+                 on_chunk: Callable[[int], None] | None = None, keep_setup_errors: bool = False) -> CampaignSummary:
     """Run (or resume) ``campaign`` into the store at ``store_path``.
 
     ``workers``: processes of the local Dask cluster (default: the CPU count; 0 runs the
@@ -119,6 +129,9 @@ def run_campaign(campaign: Campaign, store_path, *, workers: int | None = None, 
     scheduler (then ``workers`` is not used). ``chunk_size``: runs per chunk (default:
     the campaign file's; a store keeps the chunk size it was created with).
     ``on_chunk(n_written)`` is called after each chunk is written (tests use it).
+    ``keep_setup_errors``: a controller that cannot be set up for the campaign has its
+    runs recorded as failures (``Status.SETUP_FAILED``, its error kept in the store:
+    ``CampaignStore.setup_errors``) and the others are flown; otherwise its error is raised.
     """
     t0 = time.perf_counter()
     requested = chunk_size if chunk_size is not None else campaign.spec.campaign.chunk_size
@@ -129,12 +142,12 @@ def run_campaign(campaign: Campaign, store_path, *, workers: int | None = None, 
     check_campaign_size(campaign, requested)
     store = CampaignStore.open_or_create(store_path, campaign, requested)
     try:
-        return _run_into(store, campaign, workers, scheduler, progress, on_chunk, t0)
+        return _run_into(store, campaign, workers, scheduler, progress, on_chunk, t0, keep_setup_errors)
     finally:
         store.close()
 
 
-def _run_into(store, campaign, workers, scheduler, progress, on_chunk, t0) -> CampaignSummary:
+def _run_into(store, campaign, workers, scheduler, progress, on_chunk, t0, keep_setup_errors=False) -> CampaignSummary:
     pending = store.pending()
     n_all = len(store.controllers) * store.n_chunks()
     runs_of = {k: store.chunk_runs(k) for _, k in pending}
@@ -145,6 +158,14 @@ def _run_into(store, campaign, workers, scheduler, progress, on_chunk, t0) -> Ca
 
     def write(c, k, result):
         nonlocal written
+        if "setup_error" in result:  # the controller could not be set up: every run of the chunk failed
+            from rlvsim.campaign.draws import draws_si, in_file_units
+            from rlvsim.sim.status import Status
+
+            a, b = runs_of[k]
+            store.record_setup_error(c, result["setup_error"])
+            result = store.failure_chunk(k, in_file_units(campaign, draws_si(campaign, np.arange(a, b))),
+                                         int(Status.SETUP_FAILED), 0.0)  # failed before the start (t = 0)
         store.write_chunk(c, k, result)
         written += 1
         a, b = runs_of[k]
@@ -156,9 +177,9 @@ def _run_into(store, campaign, workers, scheduler, progress, on_chunk, t0) -> Ca
         if pending and workers == 0 and scheduler is None:
             for c, k in pending:
                 a, b = runs_of[k]
-                write(c, k, compute_chunk(payload, store.controllers[c], a, b, store.chunk_size))
+                write(c, k, compute_chunk(payload, store.controllers[c], a, b, store.chunk_size, keep_setup_errors))
         elif pending:
-            _run_on_dask(store, pending, runs_of, payload, workers, scheduler, write)
+            _run_on_dask(store, pending, runs_of, payload, workers, scheduler, write, keep_setup_errors)
     finally:
         bar.close()
     done = store.done()  # counts from the recorded chunks only (histories are not read)
@@ -207,7 +228,7 @@ def local_cluster(workers: int | None = None):
                         host="127.0.0.1", silence_logs=40, env=worker_environment())
 
 
-def _run_on_dask(store, pending, runs_of, payload, workers, scheduler, write):
+def _run_on_dask(store, pending, runs_of, payload, workers, scheduler, write, keep_setup_errors=False):
     from distributed import Client, as_completed
 
     cluster = None
@@ -223,7 +244,7 @@ def _run_on_dask(store, pending, runs_of, payload, workers, scheduler, write):
         futures = {}
         for c, k in pending:
             a, b = runs_of[k]
-            fut = client.submit(compute_chunk, payload, store.controllers[c], a, b, store.chunk_size,
+            fut = client.submit(compute_chunk, payload, store.controllers[c], a, b, store.chunk_size, keep_setup_errors,
                                 key=f"rlvsim-chunk-{store.attrs['fingerprint'][:16]}-{c}-{k}", retries=3,
                                 pure=False)
             futures[fut.key] = (fut, c, k)

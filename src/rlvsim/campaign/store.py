@@ -472,6 +472,30 @@ class CampaignStore:
         self.manifest["chunks"][f"{c}.{chunk_index}"] = files
         self._write_manifest()
 
+    def record_setup_error(self, controller_index: int, message: str):
+        """Keep why a controller could not be set up (its runs are written as
+        ``Status.SETUP_FAILED``); kept in the manifest, which every chunk rewrites."""
+        self.manifest.setdefault("setup_errors", {})[self.controllers[controller_index]] = message
+        self._write_manifest()
+
+    def setup_errors(self) -> dict:
+        """``{controller: message}`` of the controllers that could not be set up."""
+        return dict(self.manifest.get("setup_errors", {}))
+
+    def failure_chunk(self, chunk_index: int, draw_value: np.ndarray, status: int, t_fail: float) -> dict:
+        """The arrays of a chunk none of whose runs was flown: ``status``, failed at
+        ``t_fail`` (s), the draws as drawn (file units), every number else missing."""
+        a, b = self.chunk_runs(chunk_index)
+        out = {}
+        for name in CHUNK_ARRAYS + (HISTORY_ARRAYS if self.history else ()):
+            arr = self.group[name]
+            out[name] = np.full((b - a,) + tuple(arr.shape[2:]), np.nan if arr.dtype.kind == "f" else 0,
+                                dtype=arr.dtype)
+        out["status"][:] = status
+        out["t_fail_s"][:] = t_fail
+        out["draw_value"][:] = draw_value
+        return out
+
     # ------------------------------------------------------------------ reading
     def dataset(self):
         """The store as an in-memory xarray Dataset (integer arrays kept as integers, -1

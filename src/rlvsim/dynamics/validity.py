@@ -39,6 +39,9 @@ class Status(IntEnum):
     DIVERGED = 4
     GROUND = 5
     OUTSIDE_AERO_ENVELOPE = 6
+    #: not flown: the controller could not be set up for the case (``rlvsim evaluate``
+    #: records it as a failure; the store keeps the controller's error)
+    SETUP_FAILED = 7
 
     @property
     def description(self) -> str:
@@ -52,4 +55,5 @@ class Status(IntEnum):
             5: "hit the ground: altitude below 0 m",
             6: "left the models' validity: Mach number, angle of attack or sideslip outside the aerodynamic "
                "model's envelope (the vehicle file's [aerodynamic_envelope])",
+            7: "not flown: the controller could not be set up for this case (its error is in the store)",
         }[int(self)]
