@@ -77,7 +77,8 @@ WORKLOADS: tuple[Workload, ...] = (
              {"runs": 4, "duration_s": 0.02, "workers": 1, "chunk_size": 2}, timeout_s=3600.0,
              requires=("psutil",)),
     Workload("evaluate_suite", "rlvsim evaluate: the whole reentry-v1 suite, 8 controllers, 100 runs per entry, "
-             "ablations included, in one process", "evaluate_suite", {"runs": 100},
+             "ablations included, on a local Dask cluster of 2 workers (one per core of the reference machine)",
+             "evaluate_suite", {"runs": 100, "workers": 2},
              {"runs": 2, "controllers": ("pid", "cafhc"), "entries": ("case2", "hl20_glide"), "duration_s": 2.0},
              {"runs": 2, "controllers": ("pid",), "entries": ("case2",), "duration_s": 0.05, "ablation": False},
              timeout_s=86400.0),
@@ -262,7 +263,7 @@ def summary_rows(record: dict) -> list[tuple[str, str, str]]:
                 ("store size (metrics only)", _fmt(r["store_mib"], "MiB"), "")]
     if name == "evaluate_suite":
         return [(f"{r['suite']}: {len(r['controllers'])} controllers, {r['runs_per_entry']} runs per entry, "
-                 f"{r['cases']} cases: wall", _fmt(r["wall_s"], "s"), ""),
+                 f"{r['cases']} cases, {r.get('workers', 0)} workers: wall", _fmt(r["wall_s"], "s"), ""),
                 ("runs flown (ablations included), runs/min", _fmt(r["runs_per_min"]), ""),
                 ("simulated seconds per wall second", _fmt(r["simulated_s_per_wall_s"]), "")]
     if name == "peer_jsbsim":

@@ -438,13 +438,14 @@ SUITE_CONTROLLERS = ("cafhc", "afhc", "ndi", "smc", "backstepping", "pid", "lqr"
 
 
 def evaluate_suite(suite: str = "reentry-v1", controllers=SUITE_CONTROLLERS, runs: int = 100, ablation: bool = True,
-                   entries=None, duration_s: float | None = None, out: str | None = None) -> dict:
+                   entries=None, duration_s: float | None = None, out: str | None = None, workers: int = 0) -> dict:
     """``rlvsim evaluate`` of a whole suite (``entries``: a subset of its entries;
     ``duration_s``: every entry shortened to this, for quick and smoke runs) in this process,
     into a fresh folder (or ``out``, to keep and resume). Reports the wall time, the runs
     flown (ablations included) and their simulated seconds, runs per minute, and the wall
     time of each case (compilation included: each case compiles one kernel per controller,
-    or loads it from the persistent cache)."""
+    or loads it from the persistent cache). ``workers``: 0 in this process, else a local
+    Dask cluster of that many processes for every case."""
     from rlvsim.campaign.evaluate import evaluate
     from rlvsim.campaign.suite import Suite, SuiteFile
     from rlvsim.config import load_toml, resolve_shipped, validate
@@ -464,7 +465,7 @@ def evaluate_suite(suite: str = "reentry-v1", controllers=SUITE_CONTROLLERS, run
     root = Path(out) if out is not None else Path(tempfile.mkdtemp(prefix="rlvsim-evaluate-"))
     try:
         t0 = time.perf_counter()
-        ev = evaluate(s, list(controllers), root, progress=False, ablation=ablation)
+        ev = evaluate(s, list(controllers), root, progress=False, ablation=ablation, workers=workers)
         wall = time.perf_counter() - t0
     finally:
         if out is None:
@@ -474,8 +475,7 @@ def evaluate_suite(suite: str = "reentry-v1", controllers=SUITE_CONTROLLERS, run
     for c in ev.cases:
         entry = next(e for e in s.spec.entry if e.name == c.entry)
         camp = s.campaign(entry, c.level, list(controllers),
-                          realism=None if c.without is None else {k: v for k, v in s.levels[c.level].items()
-                                                                  if k != c.without})
+                          realism=None if c.without is None else {**s.levels[c.level], "off": [c.without]})
         n = camp.runs * len(controllers)
         flown += n
         sim_s += n * camp.scenario.spec.simulation.duration
@@ -484,5 +484,6 @@ def evaluate_suite(suite: str = "reentry-v1", controllers=SUITE_CONTROLLERS, run
             "runs_per_min": 60.0 * flown / wall, "simulated_s_per_wall_s": sim_s / wall,
             "case_wall_s": {f"{c.entry}@{c.level}" + (f"-without-{c.without}" if c.without else ""): c.wall_s
                             for c in ev.cases},
-            "note": "one process (workers 0); every case compiles (or loads from the persistent cache) one kernel "
+            "workers": workers,
+            "note": f"{'one process' if not workers else f'{workers} local Dask workers'}; every case compiles (or loads from the persistent cache) one kernel "
                     "per controller; runs of every length counted alike in runs_per_min"}

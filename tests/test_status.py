@@ -142,7 +142,8 @@ def test_envelope_status_comes_after_the_others():
 def test_status_codes_are_stable():
     assert [(s.name, int(s)) for s in Status] == [
         ("COMPLETED", 0), ("NONFINITE_STATE", 1), ("BELOW_ATMOSPHERE", 2), ("ABOVE_ATMOSPHERE", 3),
-        ("DIVERGED", 4), ("GROUND", 5), ("OUTSIDE_AERO_ENVELOPE", 6)]
+        ("DIVERGED", 4), ("GROUND", 5), ("OUTSIDE_AERO_ENVELOPE", 6),
+        ("SETUP_FAILED", 7)]
     assert all(s.description for s in Status)
 
 
