@@ -104,6 +104,30 @@ def test_a_failed_run_is_never_dropped_and_counts_as_infinitely_bad():
     assert row["replay"] == "rlvsim campaign replay S.zarr 1 --controller x"
 
 
+def test_the_ranking_per_level_and_its_change_come_from_the_cards_and_the_ablations():
+    from types import SimpleNamespace
+
+    from rlvsim.analysis.scorecard import _by_level, _rank_changes
+
+    cards = pd.DataFrame([  # a is better at ideal, b at flight
+        {"controller": "a", "entry": "e", "level": "ideal", "pass_rate": 1.0, "error_deg_p95": 0.1},
+        {"controller": "b", "entry": "e", "level": "ideal", "pass_rate": 1.0, "error_deg_p95": 0.5},
+        {"controller": "a", "entry": "e", "level": "flight", "pass_rate": 0.5, "error_deg_p95": 1.5},
+        {"controller": "b", "entry": "e", "level": "flight", "pass_rate": 1.0, "error_deg_p95": 0.6}])
+    criteria = SimpleNamespace(max_error=np.radians(2.0))
+    by = _by_level(cards, {"pass_rate": 0.5, "error_p95": 0.5}, criteria).set_index("controller")
+    assert by.loc["a", "rank@ideal"] == 1 and by.loc["a", "rank@flight"] == 2
+    assert by.loc["a", "score@flight"] == pytest.approx(0.5 * 0.5 + 0.5 * (1 - 1.5 / 2.0))
+    explanation = pd.DataFrame([
+        {"controller": "a", "entry": "e", "level": "flight", "component": "gyro", "share_of_error_p95": 0.2},
+        {"controller": "a", "entry": "e", "level": "flight", "component": "actuator", "share_of_error_p95": 1.1},
+        {"controller": "b", "entry": "e", "level": "flight", "component": "gyro", "share_of_error_p95": 0.05}])
+    text = _rank_changes(by.reset_index(), explanation)
+    assert text[0].startswith("a falls from rank 1 of 2 at ideal to rank 2 at flight")
+    assert "is actuator: it adds +1.1 deg" in text[0]
+    assert text[1].startswith("b rises from rank 2 of 2 at ideal to rank 1 at flight") and "gyro" in text[1]
+
+
 FUSSY = """
 import dataclasses
 from typing import ClassVar

@@ -106,6 +106,11 @@ class Scorecard:
     worst: "pd.DataFrame"  # noqa: F821
     explanation: "pd.DataFrame"  # noqa: F821
     sentences: list
+    #: the score and rank of each controller over each level's cases alone
+    by_level: "pd.DataFrame" = None  # noqa: F821
+    #: per controller: its rank at ideal and at each other level, and the component whose
+    #: switch-off moves its error most on the ablated entries
+    rank_sentences: list = None
 
 
 def case_card(runs, case: str, entry: str, level: str, store: str) -> list[dict]:
@@ -153,6 +158,52 @@ def _score_terms(cards, weights: dict, criteria) -> "pd.DataFrame":  # noqa: F82
     df = pd.DataFrame(rows).sort_values("score", ascending=False, kind="stable").reset_index(drop=True)
     df.insert(0, "rank", np.arange(1, len(df) + 1))
     return df
+
+
+def _by_level(cards, weights: dict, criteria) -> "pd.DataFrame":  # noqa: F821
+    """One row per controller: its score and rank over the cases of each level alone
+    (``score@<level>``, ``rank@<level>``), levels in the order the suite first flies them."""
+    import pandas as pd
+
+    out = pd.DataFrame({"controller": list(dict.fromkeys(cards["controller"]))})
+    for level in dict.fromkeys(cards["level"]):
+        r = _score_terms(cards[cards.level == level], weights, criteria).set_index("controller")
+        out[f"score@{level}"] = [float(r.loc[c, "score"]) if c in r.index else math.nan for c in out.controller]
+        out[f"rank@{level}"] = [int(r.loc[c, "rank"]) if c in r.index else -1 for c in out.controller]
+    return out
+
+
+def _rank_changes(by_level, explanation) -> list[str]:
+    """Per controller, its rank at ``ideal`` and at each other level, and the mechanism:
+    over the ablated entries, the component whose switch-off changes its p95 error most
+    (summed over those entries), with that change; from the numbers of the runs."""
+    levels = [c[len("rank@"):] for c in by_level.columns if c.startswith("rank@")]
+    if "ideal" not in levels:
+        return []
+    out = []
+    n = len(by_level)
+    for _, r in by_level.iterrows():
+        for level in levels:
+            if level == "ideal" or r[f"rank@{level}"] < 0 or r["rank@ideal"] < 0:
+                continue
+            a, b = int(r["rank@ideal"]), int(r[f"rank@{level}"])
+            move = "keeps" if a == b else "rises from" if b < a else "falls from"
+            text = (f"{r.controller} {move} rank {a} of {n} at ideal" + ("" if a == b else f" to rank {b}")
+                    + f" at {level} (score {r['score@ideal']:.3f} -> {r[f'score@{level}']:.3f}).")
+            ex = explanation[(explanation.controller == r.controller) & (explanation.level == level)] \
+                if len(explanation) else explanation
+            if len(ex):
+                finite = ex[np.isfinite(ex["share_of_error_p95"])]
+                if len(finite):
+                    share = finite.groupby("component", sort=False)["share_of_error_p95"].sum()
+                    top = share.abs().idxmax()
+                    entries = ", ".join(dict.fromkeys(finite[finite.component == top]["entry"]))
+                    text += (f" On the ablated entries ({entries}) the component that moves its p95 error most is "
+                             f"{top}: it adds {share[top]:+.3g} deg summed over them (the error with it minus without).")
+                else:
+                    text += " On the ablated entries every ablation still fails runs: no single component explains it."
+            out.append(text)
+    return out
 
 
 def _explain(cards, ablation_cards, suite) -> tuple["pd.DataFrame", list[str]]:  # noqa: F821
@@ -217,8 +268,9 @@ def scorecard(suite, evaluation) -> Scorecard:
     ranking = _score_terms(cards, weights, crit)
     worst = cards[["controller", "case", "worst_run", "worst_status", "worst_error_deg", "worst_draws", "replay"]]
     explanation, sentences = _explain(cards, ablation, suite)
+    by_level = _by_level(cards, weights, crit)
     return Scorecard(cards=cards, ranking=ranking, weights=weights, worst=worst, explanation=explanation,
-                     sentences=sentences)
+                     sentences=sentences, by_level=by_level, rank_sentences=_rank_changes(by_level, explanation))
 
 
 # ----------------------------------------------------------------------------- writing
@@ -351,13 +403,15 @@ def write_scorecard(card: Scorecard, out, suite_name: str, evaluation=None) -> d
     out.mkdir(parents=True, exist_ok=True)
     paths = {}
     for name, df in (("scorecard", card.cards), ("ranking", card.ranking), ("worst_runs", card.worst),
-                     ("explanation", card.explanation)):
+                     ("explanation", card.explanation), ("ranking_by_level", card.by_level)):
         paths[name] = out / f"{name}.csv"
         df.to_csv(paths[name], index=False)
     weights = ", ".join(f"{k} {v:g}" for k, v in card.weights.items())
     md = [f"# Scorecard: {suite_name}", "", f"Score weights: {weights}.", "", "## Ranking", "",
-          _md_table(card.ranking, list(card.ranking.columns)), "", "## Per entry", "",
+          _md_table(card.ranking, list(card.ranking.columns)), "", "## Ranking per level", "",
+          _md_table(card.by_level, list(card.by_level.columns)), "", "## Per entry", "",
           _md_table(card.cards, _CARD_COLUMNS), "", "## Why the ranking changes", ""]
+    md += [f"- {s}" for s in card.rank_sentences]
     md += [f"- {s}" for s in card.sentences] or ["(no entry is flown at `ideal` and another level)"]
     not_flown = card.cards[card.cards["setup_error"].astype(bool)] if "setup_error" in card.cards else card.cards[:0]
     if len(not_flown):  # counted above as failures (SETUP_FAILED); here is why
@@ -365,7 +419,9 @@ def write_scorecard(card: Scorecard, out, suite_name: str, evaluation=None) -> d
         md += [f"- {r.controller} on {r.case}: {r.setup_error}" for r in not_flown.itertuples()]
     (out / "scorecard.md").write_text("\n".join(md) + "\n")
     (out / "ranking.md").write_text(f"# Ranking: {suite_name}\n\nScore weights: {weights}.\n\n"
-                                    + _md_table(card.ranking, list(card.ranking.columns)) + "\n")
+                                    + _md_table(card.ranking, list(card.ranking.columns)) + "\n\n## Per level\n\n"
+                                    + _md_table(card.by_level, list(card.by_level.columns)) + "\n\n"
+                                    + "".join(f"- {s}\n" for s in card.rank_sentences))
     paths["scorecard_md"] = out / "scorecard.md"
     figs = [out / "pass_rate.png", out / "error_percentiles.png"]
     _pass_rate_figure(card.cards, figs[0])
@@ -390,9 +446,10 @@ def write_scorecard(card: Scorecard, out, suite_name: str, evaluation=None) -> d
     if evaluation is not None:
         page.append(f"<p>{evaluation.runs} runs in {evaluation.wall_s:.0f} s.</p>")
     page += ["<h2>Leaderboard</h2>", table(card.ranking, list(card.ranking.columns)),
+             "<h3>Per level</h3>", table(card.by_level, list(card.by_level.columns)),
              *(_figure_html(f) for f in figs), "<h2>Per entry</h2>", table(card.cards, _CARD_COLUMNS),
              "<h2>Worst runs</h2>", table(card.worst, list(card.worst.columns)), "<h2>Why the ranking changes</h2>",
-             "<ul>" + "".join(f"<li>{html.escape(s)}</li>" for s in card.sentences) + "</ul>",
+             "<ul>" + "".join(f"<li>{html.escape(s)}</li>" for s in card.rank_sentences + card.sentences) + "</ul>",
              table(card.explanation, list(card.explanation.columns)) if len(card.explanation) else "", "</body></html>"]
     paths["report"] = out / "report.html"
     paths["report"].write_text("\n".join(page))
