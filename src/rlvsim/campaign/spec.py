@@ -475,9 +475,11 @@ class Campaign:
         return [d.name for d in self.draws]
 
     def fingerprint(self) -> dict:
-        """What makes two campaigns the same campaign (for resuming a store)."""
-        return {"file": self.spec.model_dump(mode="json"), "runs": self.runs,
-                "scenario": self.scenario.spec.model_dump(mode="json")}
+        """What makes two campaigns the same campaign (for resuming a store). Fields added
+        to the schemas since the store format (``ADDED_FIELDS``) count only where they are
+        not at their default: a store made before they existed resumes."""
+        return {"file": _without_added(self.spec.model_dump(mode="json")), "runs": self.runs,
+                "scenario": _without_added(self.scenario.spec.model_dump(mode="json"))}
 
     def fingerprint_hash(self) -> str:
         text = json.dumps(self.fingerprint(), sort_keys=True)
@@ -488,6 +490,26 @@ class Campaign:
         (workers, replay)."""
         return {"raw": self.raw, "base_dir": None if self.base_dir is None else str(self.base_dir),
                 "source": self.source, "runs": self.runs}
+
+
+#: fields added to the input schemas since the store format, by section, with their
+#: defaults: at the default they are left out of a campaign's fingerprint
+ADDED_FIELDS = {"realism": {"off": []}}
+
+
+def _without_added(dump):
+    """``dump`` (a model's JSON dump) without the ``ADDED_FIELDS`` that are at their default."""
+    if isinstance(dump, dict):
+        out = {}
+        for k, v in dump.items():
+            v = _without_added(v)
+            if k in ADDED_FIELDS and isinstance(v, dict):
+                v = {f: x for f, x in v.items() if not (f in ADDED_FIELDS[k] and x == ADDED_FIELDS[k][f])}
+            out[k] = v
+        return out
+    if isinstance(dump, list):
+        return [_without_added(v) for v in dump]
+    return dump
 
 
 def daveml_model_of(vehicle, part: str):
