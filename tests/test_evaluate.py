@@ -224,3 +224,16 @@ def test_evaluate_writes_a_scorecard_computed_from_its_stores(tmp_path):
     assert not rep.mismatches
     assert not replay_run(flight.store, 0, "pid@soft").mismatches  # a replay flies the label's own parameters
     assert set(RUN_METRICS) <= set(runs.columns)
+
+
+def test_a_field_added_to_the_schema_leaves_old_fingerprints_alone(tmp_path):
+    """``realism.off`` at its default is not part of a campaign's fingerprint (a store made
+    before the field existed resumes); switched on, it makes another campaign."""
+    suite = load_suite(_write(tmp_path))
+    entry = suite.spec.entry[0]
+    plain = suite.campaign(entry, "flight", ["pid"])
+    assert "off" not in plain.fingerprint()["scenario"]["realism"]
+    table = suite.levels["flight"]
+    off = suite.campaign(entry, "flight", ["pid"], realism={**table, "off": ["computation"]})
+    assert off.fingerprint()["scenario"]["realism"]["off"] == ["computation"]
+    assert off.fingerprint_hash() != plain.fingerprint_hash()
