@@ -97,6 +97,20 @@ def test_a_controller_in_a_file_runs_by_path(user_file):
     np.testing.assert_allclose(ds.error.values, ds.command.values - ds.attitude.values, atol=1e-9)
 
 
+def test_a_controller_class_runs_like_its_file(user_file):
+    """A class defined in a script or a notebook is given as the class itself: the same run
+    as by its path, and named by its ``name``."""
+    namespace: dict = {}
+    exec(compile(user_file.read_text(), str(user_file), "exec"), namespace)
+    sc = short_case2({"controllers": {"hold": {"gain": {"value": -5.0, "unit": "1"}}}})
+    by_class = simulate(sc, namespace["Hold"])
+    by_path = _user_run(str(user_file), -5.0)
+    assert by_class.completed and by_class.controller == "hold"
+    np.testing.assert_array_equal(by_class.dataset.attitude.values, by_path.dataset.attitude.values)
+    with pytest.raises(InputError, match=r"controller: 3 is not a controller; allowed: a registered name"):
+        resolve(3)  # type: ignore[arg-type]
+
+
 def test_parameters_from_a_separate_file(user_file, tmp_path):
     f = tmp_path / "hold_params.toml"
     f.write_text('gain = { value = -2.0, unit = "1" }\n')

@@ -13,8 +13,6 @@ It is defined here, in the script, and flown on the first 3 s of the paper's cas
 """
 
 import dataclasses
-import tempfile
-from pathlib import Path
 from typing import ClassVar
 
 import jax.numpy as jnp
@@ -83,16 +81,12 @@ class TrimPD(ControllerBase):
 # %%
 # Fly it
 # ------
-# ``simulate`` takes a controller by its registered name or as ``path/to/file.py:Class``.
-# A class defined in a script (or a notebook) is reached through a one-line file that
-# imports it from ``__main__``; a controller in a module of its own is named by that
-# file's path directly (``examples/controllers/pd.py:PD``), or registered as an entry
-# point of its package.
-out = Path(tempfile.mkdtemp(prefix="rlvsim-controller-"))
-(out / "this_script.py").write_text("from __main__ import TrimPD  # noqa: F401\n")
-
+# ``simulate`` takes a controller by its registered name, as ``path/to/file.py:Class``,
+# or as the class itself, as here for one defined in a script or a notebook. A controller
+# in a module of its own is named by that file's path (``examples/controllers/pd.py:PD``),
+# or registered as an entry point of its package.
 case2 = load_scenario("case2").with_duration(3.0)
-result = rlvsim.simulate(case2, f"{out / 'this_script.py'}:TrimPD", params={"kp": {"value": [3, -6, 3], "unit": "1"}})
+result = rlvsim.simulate(case2, TrimPD, params={"kp": {"value": [3, -6, 3], "unit": "1"}})
 print(result.status.name, "controller", result.controller)
 result.metrics(t_start=1.0)[["channel", "max_abs_error", "rms_error", "iae", "effort"]]
 

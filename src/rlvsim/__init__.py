@@ -43,12 +43,13 @@ if TYPE_CHECKING:
 
 
 def simulate(
-    scenario: Scenario | str | Path, controller: str = "cafhc", params: Params | None = None
+    scenario: Scenario | str | Path, controller: str | type = "cafhc", params: Params | None = None
 ) -> SimulationResult:
     """Fly a scenario (a path, a shipped name or a loaded ``Scenario``) with a controller
-    (a registered name such as ``cafhc``, ``afhc``; ``path/to/file.py:ClassName``; or
-    ``none``); ``params``: the controller's parameters (dict or TOML file) instead of the
-    scenario's ``[controllers.<name>]``, every number with its unit as in a scenario file.
+    (a registered name such as ``cafhc``, ``afhc``; ``path/to/file.py:ClassName``; a
+    controller class, for one defined in a script or a notebook; or ``none``); ``params``:
+    the controller's parameters (dict or TOML file) instead of the scenario's
+    ``[controllers.<name>]``, every number with its unit as in a scenario file.
     Returns a ``SimulationResult``: its dataset over ``time`` (s) in degrees for angles,
     angle rates and deflections, SI otherwise, a ``units`` attribute on every variable;
     attitude relative to local NED (3-2-1 Euler), body rates in body axes
@@ -59,7 +60,7 @@ def simulate(
 
 
 def prepare(
-    scenario: Scenario | str | Path, controller: str = "cafhc", params: Params | None = None, **options: Any
+    scenario: Scenario | str | Path, controller: str | type = "cafhc", params: Params | None = None, **options: Any
 ) -> ClosedLoop:
     """The ``ClosedLoop`` of a scenario and a controller (``rlvsim.sim.prepare.prepare``):
     fly it with ``rlvsim.sim.closed_loop.run`` (traceable: ``jit``, ``vmap``, ``grad``), or

@@ -129,25 +129,25 @@ class DesignContext:
     the scenario's ``[plant]`` mismatch, ``[perturbation]`` or ``[disturbance]`` (those are
     the truth the controller does not know).
 
-    ``vehicle``        the nominal vehicle (``Vehicle``: mass, aerodynamics, actuators);
-    ``plant``          the nominal plant (``PlantParams``: Earth, wind, vehicle);
-    ``initial_state``  the state at the start (``PlantState``);
-    ``initial``        the initial condition as the scenario states it (``InitialConditions``);
-    ``measurement``    the first measurement, at the start, on the nominal plant (``FlightOutputs``);
-    ``sample_period``  the controller's sample period (s);
-    ``reference``      the attitude reference the run flies (``ReferenceProfile``), or None;
-    ``source``         the scenario file, for messages.
+    * ``vehicle``: the nominal vehicle (``Vehicle``: mass, aerodynamics, actuators);
+    * ``plant``: the nominal plant (``PlantParams``: Earth, wind, vehicle);
+    * ``initial_state``: the state at the start (``PlantState``);
+    * ``initial``: the initial condition as the scenario states it (``InitialConditions``);
+    * ``measurement``: the first measurement, at the start, on the nominal plant (``FlightOutputs``);
+    * ``sample_period``: the controller's sample period (s);
+    * ``reference``: the attitude reference the run flies (``ReferenceProfile``), or None;
+    * ``source``: the scenario file, for messages.
 
     Methods (computed on first use and cached):
 
-    ``attitude_model(meas=None) -> (f, g)``  the paper's ``x'' = f + g u`` of the nominal
-        vehicle at ``meas`` (default the first measurement): f (3,) rad/s^2, g (3, 3)
-        rad/s^2 per rad; NumPy;
-    ``trim_deflection()``  ``-g^-1 f`` at the first measurement (rad);
-    ``attitude_linearization(u)``  ``(A21, A22)``: ``d(f + g u)/dx``, ``d(f + g u)/dx'`` at
-        the start (1/s^2, 1/s);
-    ``trim(**options)``  the 6-DoF trim at the initial condition (``rlvsim.sim.trim.trim``);
-    ``linearize(**options)``  the linear model there (``rlvsim.sim.linearize.linearize``).
+    * ``attitude_model(meas=None) -> (f, g)``: the paper's ``x'' = f + g u`` of the nominal
+      vehicle at ``meas`` (default the first measurement): f (3,) rad/s^2, g (3, 3)
+      rad/s^2 per rad; NumPy;
+    * ``trim_deflection()``: ``-g^-1 f`` at the first measurement (rad);
+    * ``attitude_linearization(u)``: ``(A21, A22)``, ``d(f + g u)/dx`` and ``d(f + g u)/dx'`` at
+      the start (1/s^2, 1/s);
+    * ``trim(**options)``: the 6-DoF trim at the initial condition (``rlvsim.sim.trim.trim``);
+    * ``linearize(**options)``: the linear model there (``rlvsim.sim.linearize.linearize``).
     """
 
     vehicle: Vehicle

@@ -95,10 +95,19 @@ def _from_file(spec: str) -> type:
     return cls
 
 
-def resolve(spec: str) -> type:
-    """The controller class for a registered name or ``path/to/file.py:ClassName``."""
+def resolve(spec: str | type) -> type:
+    """The controller class for a registered name, ``path/to/file.py:ClassName``, or a
+    class itself (one defined in a script or a notebook)."""
     cls: type | _Broken
-    if is_file_spec(spec):
+    if isinstance(spec, type):
+        cls = spec
+        spec = getattr(cls, "name", None) or cls.__name__
+    elif not isinstance(spec, str):
+        raise InputError(
+            f"controller: {spec!r} is not a controller; allowed: a registered name ({', '.join(controller_names())}), "
+            "path/to/file.py:ClassName, or a controller class"
+        )
+    elif is_file_spec(spec):
         cls = _from_file(spec)
     else:
         known = controllers()

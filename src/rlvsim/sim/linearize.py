@@ -2,7 +2,7 @@
 
 ``linearize(scenario, at=trim_point)`` differentiates the plant's equations
 (``rigid_body.evaluate``) with ``jax.jacfwd`` in the named flight state of
-``rlvsim.sim.flight``:
+``rlvsim.sim.flight``::
 
     states   V, alpha, beta, p, q, r, phi, theta, psi, h     (SI, radians)
     inputs   aileron, elevator, rudder                      (surface positions, rad)
@@ -52,10 +52,10 @@ OUTPUT_UNITS = {**FLIGHT_UNITS, "n_z": "1"}
 @dataclass(frozen=True)
 class Mode:
     """One mode of motion (SI). ``eigenvalue``: the root (of a pair, the one with positive
-    imaginary part), 1/s. ``natural_frequency`` |lambda| (rad/s), ``damping_ratio``
-    -Re/|lambda|, ``time_constant`` 1/|Re| (s; inf for a zero root), ``time_to_double``
-    ln 2 / Re for an unstable mode (None when stable), ``time_to_half`` ln 2 / -Re for a
-    stable one (None when unstable), ``period`` 2 pi / Im of an oscillatory one.
+    imaginary part), 1/s. ``natural_frequency`` ``|lambda|`` (rad/s), ``damping_ratio``
+    ``-Re/|lambda|``, ``time_constant`` ``1/|Re|`` (s; inf for a zero root), ``time_to_double``
+    ``ln 2 / Re`` for an unstable mode (None when stable), ``time_to_half`` ``ln 2 / -Re`` for a
+    stable one (None when unstable), ``period`` ``2 pi / Im`` of an oscillatory one.
     ``participation``: the participation factors by state (sum 1)."""
 
     name: str

@@ -254,14 +254,14 @@ def _plant_meta(scenario: Scenario, controller: str, sample_rate, ctrl=None, att
 
 def prepare(
     scenario: Scenario | str | Path,
-    controller: str = "cafhc",
+    controller: str | type = "cafhc",
     parameters: Mapping[str, Any] | str | Path | None = None,
     *,
     chunk_blocks: int = 0,
 ) -> ClosedLoop:
     """The ``ClosedLoop`` of ``scenario`` (a ``Scenario``, shipped name or TOML path) flown
     by ``controller``: a registered name (``rlvsim list``), ``path/to/file.py:ClassName``,
-    or ``none`` (the open-loop schedule). ``parameters``: the controller's parameters (a
+    a controller class, or ``none`` (the open-loop schedule). ``parameters``: the controller's parameters (a
     dict or a TOML file) instead of the scenario's ``[controllers.<name>]``.
     ``chunk_blocks``: run on the host in chunks of that many output intervals (one compiled
     chunk serves every duration; not traceable)."""
@@ -291,7 +291,7 @@ def prepare(
     ctrl, cparams = build_controller(scenario, cls, section, default_dt)
     own_rate = getattr(ctrl, "sample_rate", None)
     spec = closed_loop_spec(scenario, own_rate)
-    name = getattr(ctrl, "name", None) or controller
+    name = getattr(ctrl, "name", None) or (controller if isinstance(controller, str) else controller.__name__)
     plant, chain, chain_params = scenario.realism(spec.dt_sample, scenario.plant_params())
     x0 = scenario.initial_state()
     rparams = scenario.reference_params()
@@ -343,10 +343,10 @@ __all__ = [
 ]
 
 
-def controller_params(scenario: Scenario, controller_name: str, params=None):
+def controller_params(scenario: Scenario, controller_name: str | type, params=None):
     """The controller object and its parameters (``build``) for a closed-loop scenario,
-    without the rest of ``prepare``. ``controller_name``: a registered name or
-    ``path/to/file.py:ClassName``."""
+    without the rest of ``prepare``. ``controller_name``: a registered name,
+    ``path/to/file.py:ClassName`` or a controller class."""
     from rlvsim.control.registry import resolve
 
     cls = resolve(controller_name)

@@ -25,10 +25,12 @@ from rlvsim.sim.result import SimulationResult, record_diagnostics, result_of  #
 
 
 def simulate(
-    scenario: Scenario | str | Path, controller: str = "cafhc", params: Mapping[str, Any] | str | Path | None = None
+    scenario: Scenario | str | Path,
+    controller: str | type = "cafhc",
+    params: Mapping[str, Any] | str | Path | None = None,
 ) -> SimulationResult:
     """Fly ``scenario`` with ``controller``: a registered name (``rlvsim list``), a
-    ``path/to/file.py:ClassName``, or ``none`` (open loop). ``params``: the controller's
+    ``path/to/file.py:ClassName``, a controller class, or ``none`` (open loop). ``params``: the controller's
     parameters as a dict or a TOML file, instead of the scenario's ``[controllers.<name>]``."""
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
