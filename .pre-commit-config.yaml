@@ -1,5 +1,5 @@
 # The lint and type checks of .ci/run, on every commit:
-#   pip install pre-commit && pre-commit install      (pre-commit run --all-files: all files now)
+#   pip install -e ".[dev]" && pre-commit install      (pre-commit run --all-files: all files now)
 # ruff at the version pinned in pyproject.toml's `lint` extra (change both together), from
 # PyPI; configuration in pyproject.toml's [tool.ruff].
 repos:

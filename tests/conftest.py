@@ -1,5 +1,9 @@
 """Shared fixtures: compiled runs are cached per session (JIT dominates test time)."""
 
+import os
+import shutil
+import tempfile
+
 import jax
 
 jax.config.update("jax_enable_x64", True)
@@ -7,6 +11,36 @@ jax.config.update("jax_enable_x64", True)
 import functools  # noqa: E402
 
 import pytest  # noqa: E402
+
+#: set by the run's first process for all of its processes (xdist workers, Dask workers, subprocesses)
+_RUN_CACHE = "RLVSIM_TEST_RUN_CACHE"
+
+
+def pytest_addoption(parser):
+    parser.addoption(
+        "--run-benchmarks",
+        action="store_true",
+        help="also run the tests marked `benchmark` (the benchmark harness at its smoke size, minutes)",
+    )
+
+
+def pytest_configure(config):
+    """One persistent compilation cache for the whole run: a closed loop compiled by one
+    test file (or xdist worker, or campaign worker) is loaded from disk by the next instead
+    of compiled again (files release their programs when done, ``_release_compiled_programs``).
+    ``$RLVSIM_CACHE_DIR`` where it is set (a warm cache across runs); otherwise a new
+    directory for this run, removed at its end, so that every run compiles what it needs once,
+    as CI does."""
+    from rlvsim._cache import enable_compilation_cache
+
+    if not hasattr(config, "workerinput") and "RLVSIM_CACHE_DIR" not in os.environ:
+        os.environ["RLVSIM_CACHE_DIR"] = os.environ[_RUN_CACHE] = tempfile.mkdtemp(prefix="rlvsim-test-jax-")
+    enable_compilation_cache()
+
+
+def pytest_unconfigure(config):
+    if not hasattr(config, "workerinput") and os.environ.get(_RUN_CACHE):
+        shutil.rmtree(os.environ.pop(_RUN_CACHE), ignore_errors=True)
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -67,9 +101,12 @@ SLOW_FILES = {
 
 
 def pytest_collection_modifyitems(config, items):
+    benchmark = pytest.mark.skip(reason="a benchmark, not a test: run with --run-benchmarks")
     for item in items:
         if item.path.name in SLOW_FILES or item.get_closest_marker("verification") is not None:
             item.add_marker(pytest.mark.slow)
+        if item.get_closest_marker("benchmark") is not None and not config.getoption("--run-benchmarks"):
+            item.add_marker(benchmark)
 
 
 @pytest.fixture

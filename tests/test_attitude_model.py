@@ -204,3 +204,20 @@ def test_eq15_as_printed_equals_the_derivative():
     roll, pitch, w = 0.4, 0.6, np.array([0.3, -0.2, 0.5])
     rates, ld = (np.asarray(a) for a in _ldot_omega_by_jvp(roll, pitch, jnp.asarray(w)))
     assert np.abs(_eq15_as_printed(w[0], w[1], w[2], pitch) - ld).max() > 1e-2
+
+
+def test_the_design_context_model_is_the_attitude_model_compiled_once():
+    """``DesignContext.attitude_model`` is ``attitude_model`` as one compiled program (not
+    op by op: a table vehicle has hundreds of operations), with the same bits."""
+    from rlvsim.control import base
+    from rlvsim.sim.prepare import design_context
+
+    ctx = design_context(SCENARIO, 1e-3)
+    jax.clear_caches()
+    f, g = ctx.attitude_model()
+    assert base._attitude_model_compiled._cache_size() == 1
+    f_eager, g_eager = attitude_model(ctx.vehicle, ctx.measurement)
+    np.testing.assert_array_equal(f, np.asarray(f_eager))
+    np.testing.assert_array_equal(g, np.asarray(g_eager))
+    f2, _ = ctx.attitude_model(replace(ctx.measurement, roll=ctx.measurement.roll + 0.1))
+    assert not np.array_equal(f2, f)

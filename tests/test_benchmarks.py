@@ -311,7 +311,7 @@ def test_quick_harness_writes_the_report(tmp_path):
     assert markdown[2].startswith("| plant_single | RK4 steps per second |")
 
 
-@pytest.mark.verification
+@pytest.mark.benchmark
 def test_quick_harness_runs_every_workload(tmp_path):
     """Every workload through the harness at its smoke size (``Workload.smoke``: the
     smallest arguments that still run each part of it; a check of the harness, not a

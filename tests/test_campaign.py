@@ -23,22 +23,6 @@ SMALL = Path(__file__).parent / "data" / "campaign_small.toml"
 D2R = math.pi / 180.0
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _cache_dir(tmp_path_factory):
-    """One persistent compilation cache for this module's processes (workers, subprocesses)."""
-    path = tmp_path_factory.mktemp("jax_cache")
-    old = os.environ.get("RLVSIM_CACHE_DIR")
-    os.environ["RLVSIM_CACHE_DIR"] = str(path)
-    from rlvsim._cache import enable_compilation_cache
-
-    enable_compilation_cache()
-    yield path
-    if old is None:
-        os.environ.pop("RLVSIM_CACHE_DIR", None)
-    else:
-        os.environ["RLVSIM_CACHE_DIR"] = old
-
-
 def small_data() -> dict:
     return load_toml(SMALL)
 

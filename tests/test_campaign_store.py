@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_campaign import _cache_dir, small, store_arrays  # noqa: F401  (module fixture: one compilation cache)
+from test_campaign import small, store_arrays
 
 from rlvsim.campaign.execute import run_campaign
 from rlvsim.campaign.store import MANIFEST, CampaignStore, StoreLock, _claim, _release_claim

@@ -40,3 +40,25 @@ def test_changelog_follows_keep_a_changelog():
     assert importlib.metadata.version("rlvsim") in versions
     sections = set(re.findall(r"^### (\w+)", text, flags=re.M))
     assert sections <= {"Added", "Changed", "Deprecated", "Removed", "Fixed", "Security"}, sections
+
+
+def _requirement_names(extra: str, extras: dict) -> set[str]:
+    """The distributions an extra brings, its references to rlvsim's other extras followed."""
+    names: set[str] = set()
+    for req in extras[extra]:
+        name = re.match(r"[A-Za-z0-9_.-]+", req).group(0).lower()
+        if name == "rlvsim":
+            for other in re.search(r"\[(.*)\]", req).group(1).split(","):
+                names |= _requirement_names(other.strip(), extras)
+        else:
+            names.add(name)
+    return names
+
+
+def test_the_dev_extra_brings_the_checks_pre_commit_and_the_docs_tools():
+    extras = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["optional-dependencies"]
+    dev = _requirement_names("dev", extras)
+    assert {"ruff", "mypy", "pre-commit", "pytest", "sphinx", "sphinx-gallery", "myst-parser"} <= dev
+    # the hooks run the ruff the lint extra pins
+    pinned = next(r for r in extras["lint"] if r.startswith("ruff=="))
+    assert f'additional_dependencies: ["{pinned}"]' in (ROOT / ".pre-commit-config.yaml").read_text()

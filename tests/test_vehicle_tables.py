@@ -357,3 +357,32 @@ def test_moments_are_moved_from_the_reference_point_to_the_cm(table_rlv, tmp_pat
     lift = qbar * 4.17
     np.testing.assert_allclose(force, [0.0, 0.0, -lift], atol=1e-9)
     np.testing.assert_allclose(moment, [0.0, lift * 1.0, 0.0], atol=1e-9)
+
+
+def test_tables_on_the_same_axes_are_looked_up_together():
+    """The winged cone's 31 terms lie on 4 sets of axes: each set's segments are found once
+    (one comparison against the breakpoints per axis and set, not per term), and every
+    output is exactly the sum of its terms looked up one by one."""
+    from rlvsim.vehicle.daveml.interp import lookup
+
+    tables = load_vehicle("winged_cone").aero.tables
+    terms = [t for ts in tables.outputs.values() for t in ts if t.over]
+    sets = {(t.axes, t.inputs) for t in terms}
+    assert (len(terms), len(sets)) == (31, 4)
+    multipliers = {t.times for ts in tables.outputs.values() for t in ts if t.times}
+    names = sorted({n for t in terms for n in t.inputs} | multipliers)
+    rng = np.random.default_rng(3)
+    inputs = {n: jnp.asarray(rng.uniform(0.05, 0.2)) for n in names}
+    inputs |= {"mach": jnp.asarray(7.3), "alpha": jnp.asarray(math.radians(4.2))}
+
+    jaxpr = jax.make_jaxpr(tables.evaluate)(inputs)
+    comparisons = sum(1 for e in jaxpr.jaxpr.eqns if e.primitive.name == "ge")
+    assert comparisons == sum(len(axes) for axes, _ in sets)
+
+    got = tables.evaluate(inputs)
+    for out, ts in tables.outputs.items():
+        total = jnp.zeros(())
+        for t in ts:
+            v = lookup(t.data, t.axes, [inputs[n] for n in t.inputs]) if t.over else jnp.asarray(t.data)
+            total = total + (v if t.times is None else v * inputs[t.times])
+        assert float(got[out]) == float(total), out

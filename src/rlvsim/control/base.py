@@ -122,6 +122,16 @@ class ControllerBase:
         return None
 
 
+@jax.jit
+def _attitude_model_compiled(vehicle: Vehicle, meas: FlightOutputs) -> tuple[jax.Array, jax.Array]:
+    """``rlvsim.dynamics.attitude_model.attitude_model``, compiled as one program: a table
+    vehicle's model evaluated op by op would compile each of its hundreds of operations on
+    its own (about 20 s for the winged cone)."""
+    from rlvsim.dynamics.attitude_model import attitude_model
+
+    return attitude_model(vehicle, meas)
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class DesignContext:
     """What a controller's ``build`` may design against, built by the simulation from the
@@ -176,16 +186,12 @@ class DesignContext:
     def attitude_model(self, meas: FlightOutputs | None = None) -> tuple[np.ndarray, np.ndarray]:
         if meas is None:
             return self._model0
-        from rlvsim.dynamics.attitude_model import attitude_model
-
-        f, g = attitude_model(self.vehicle, meas)
+        f, g = _attitude_model_compiled(self.vehicle, meas)
         return np.asarray(f, dtype=float), np.asarray(g, dtype=float)
 
     @functools.cached_property
     def _model0(self) -> tuple[np.ndarray, np.ndarray]:
-        from rlvsim.dynamics.attitude_model import attitude_model
-
-        f, g = attitude_model(self.vehicle, self.measurement)
+        f, g = _attitude_model_compiled(self.vehicle, self.measurement)
         return np.asarray(f, dtype=float), np.asarray(g, dtype=float)
 
     def trim_deflection(self) -> np.ndarray:

@@ -4,7 +4,7 @@ The same machinery as the DAVE-ML parts (``rlvsim.vehicle.daveml_vehicle``), for
 vehicle whose data are tables but not an S-119 file: a ``[aerodynamic_tables]`` and a
 ``[propulsion_tables]`` section (docs/scenarios.md, "Vehicle files"). Each output is a
 sum of **terms**; a term is a gridded table over named inputs, multi-linear between the
-breakpoints (``rlvsim.vehicle.daveml.interp.lookup``, the DAVE-ML reader's), optionally
+breakpoints (``rlvsim.vehicle.daveml.interp.lookup_stacked``, the DAVE-ML reader's), optionally
 multiplied by one more input (``times``):
 
     C = sum_k  T_k(x_k1, x_k2, ...) * m_k
@@ -40,6 +40,7 @@ its CM position). The mass properties are constant during a run.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -52,7 +53,7 @@ from rlvsim._pytree import pytree_dataclass, static_field
 from rlvsim.config import QVec, Strict, show
 from rlvsim.dynamics.rotations import dcm_body_from_wind
 from rlvsim.units import UNITS
-from rlvsim.vehicle.daveml.interp import Axis, lookup
+from rlvsim.vehicle.daveml.interp import Axis, lookup_stacked
 
 #: input -> its dimension (``rlvsim.units.UNITS``); axes of the aerodynamic tables
 AERO_AXES = {
@@ -346,15 +347,39 @@ class Tables:
     def __eq__(self, other):
         return isinstance(other, Tables) and other.digest == self.digest
 
+    @functools.cached_property
+    def _stacks(self) -> tuple[tuple[tuple[Axis, ...], tuple[str, ...], np.ndarray, tuple[tuple[str, int], ...]], ...]:
+        """The tables grouped by their axes and inputs: ``(axes, inputs, data stacked (k,
+        ...), the (output, term index) of each)``, so that each group's segments are found
+        once (``lookup_stacked``) instead of once per table."""
+        groups: dict[tuple, list[tuple[str, int, np.ndarray]]] = {}
+        for out, terms in self.outputs.items():
+            for j, t in enumerate(terms):
+                if t.over:
+                    groups.setdefault((t.axes, t.inputs or t.over), []).append((out, j, t.data))
+        return tuple(
+            (
+                axes,
+                names,
+                np.stack([np.asarray(d, dtype=float) for _, _, d in members]),
+                tuple((o, j) for o, j, _ in members),
+            )
+            for (axes, names), members in groups.items()
+        )
+
     def evaluate(self, inputs: dict) -> dict:
-        """Every output at ``inputs`` (SI, by input name; traceable)."""
+        """Every output at ``inputs`` (SI, by input name; traceable). Each output is the sum
+        of its terms in their order; the tables on one set of axes are looked up together."""
+        looked_up = {}
+        for axes, names, data, members in self._stacks:
+            values = lookup_stacked(data, axes, [inputs[v] for v in names])
+            for row, key in enumerate(members):
+                looked_up[key] = values[row]
         result = {}
         for out, terms in self.outputs.items():
             total = jnp.zeros(())
-            for t in terms:
-                value = (
-                    lookup(t.data, t.axes, [inputs[v] for v in (t.inputs or t.over)]) if t.over else jnp.asarray(t.data)
-                )
+            for j, t in enumerate(terms):
+                value = looked_up[(out, j)] if t.over else jnp.asarray(t.data)
                 total = total + (value if t.times is None else value * inputs[t.times])
             result[out] = total
         return result
