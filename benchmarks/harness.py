@@ -85,6 +85,15 @@ WORKLOADS: tuple[Workload, ...] = (
         {"duration_s": 0.05, "repeats": 1, "controllers": ("ndi",)},
     ),
     Workload(
+        "compile",
+        "first runs: prepare, trace and lower, XLA compile, compiled run, for case 2 (CAFHC, PID), "
+        "the winged-cone descent (PID) and case 2 at reentry-v1's flight level (CAFHC)",
+        "compile_time",
+        {"duration_s": 5.0, "repeats": 5},
+        {"duration_s": 0.5, "repeats": 1, "cases": (("case2", "pid", None),)},
+        {"duration_s": 0.02, "repeats": 1, "cases": (("case2", "pid", None),)},
+    ),
+    Workload(
         "closed_loop_cold",
         "`rlvsim run case1` in a fresh process, empty then warm compilation cache",
         "closed_loop_cold",
@@ -363,6 +372,17 @@ def summary_rows(record: dict) -> list[tuple[str, str, str]]:
                 _fmt(v["ratio_to_cafhc"]),
             )
             for c, v in r["controllers"].items()
+        ]
+    if name == "compile":
+        return [
+            (
+                f"{c['scenario']} {c['controller']} at {c['level']}: XLA compile "
+                f"(prepare {_fmt(c['prepare_s'], 's')}, lower {_fmt(c['lower_s'], 's')}, "
+                f"run {_fmt(c['run_s'], 's')})",
+                _fmt(c["compile_s"], "s"),
+                "",
+            )
+            for c in r["cases"]
         ]
     if name == "closed_loop_cold":
         return [

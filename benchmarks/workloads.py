@@ -173,6 +173,73 @@ def closed_loop_warm(
     }
 
 
+#: (scenario, controller, realism level of reentry-v1 or None) flown by ``compile_time``
+COMPILE_CASES = (
+    ("case2", "cafhc", None),
+    ("case2", "pid", None),
+    ("winged_cone_descent", "pid", None),
+    ("case2", "cafhc", "flight"),
+)
+
+
+def _scenario_at_level(scenario: str, level: str, duration_s: float | None):
+    """``scenario`` with the non-ideal components of reentry-v1's ``level`` (the scenario of
+    the suite's entry that flies it)."""
+    from rlvsim.campaign.spec import campaign_from_dict
+    from rlvsim.campaign.suite import load_suite
+
+    suite = load_suite("reentry-v1")
+    entry = next(e for e in suite.spec.entry if e.name == scenario)
+    data = suite.campaign_dict(entry, level, ["pid"])
+    if duration_s is not None:
+        data["campaign"]["duration"] = {"value": float(duration_s), "unit": "s"}
+        data["output"]["metrics_start"] = {"value": 0.0, "unit": "s"}  # inside any run; not used here
+    return campaign_from_dict(data, base_dir=None, source=f"reentry-v1: {scenario} at {level}").scenario
+
+
+def compile_time(cases=COMPILE_CASES, duration_s: float = 5.0, repeats: int = 5) -> dict:
+    """Where a first run's time goes, case by case, in this one process: ``prepare`` (the
+    controller's design, trim), tracing and lowering the whole run to StableHLO
+    (``lower_s``, and the program's size in lines), XLA's compilation (``compile_s``),
+    and the compiled run, best of ``repeats`` (``run_s``). The persistent compilation
+    cache is not used. A compiled run is the cost that a test suite, a suite's first
+    chunk and a cold ``rlvsim run`` pay for each distinct program."""
+    import jax
+
+    from rlvsim._pytree import replace
+    from rlvsim.sim.closed_loop import run as run_loop
+
+    rows = []
+    for scenario, controller, level in cases:
+        sc = scenario_with(scenario, duration_s) if level is None else _scenario_at_level(scenario, level, duration_s)
+        t0 = time.perf_counter()
+        loop = replace(closed_loop_inputs(sc, controller), meta=None)
+        t1 = time.perf_counter()
+        lowered = jax.jit(run_loop).lower(loop)
+        t2 = time.perf_counter()
+        compiled = lowered.compile()
+        t3 = time.perf_counter()
+        best, status = np.inf, None
+        for _ in range(repeats):
+            t4 = time.perf_counter()
+            status = jax.block_until_ready(compiled(loop)).status
+            best = min(best, time.perf_counter() - t4)
+        rows.append(
+            {
+                "scenario": scenario,
+                "controller": controller,
+                "level": level or "ideal",
+                "completed": int(status) == 0,
+                "prepare_s": t1 - t0,
+                "lower_s": t2 - t1,
+                "stablehlo_lines": len(lowered.as_text().splitlines()),
+                "compile_s": t3 - t2,
+                "run_s": best,
+            }
+        )
+    return {"duration_s": duration_s, "repeats": repeats, "cases": rows}
+
+
 BASELINES = ("ndi", "smc", "backstepping", "pid", "lqr")
 
 

@@ -316,7 +316,8 @@ def test_a_duration_override_is_validated_again(short):
 @pytest.mark.slow
 def test_a_campaign_of_the_daveml_autopilot_flies_what_rlvsim_run_flies():
     """Every hook honoured in a campaign: the autopilot's own 200 Hz, its trimmed start;
-    the campaign's run and ``rlvsim run``'s are the same bits."""
+    the campaign's run and ``rlvsim run``'s are the same flight, to rounding (two
+    programs, batched and single, in which XLA:CPU may fuse different multiply-adds)."""
     from rlvsim.campaign.kernel import CampaignKernel
 
     c = campaign_from_dict(
@@ -349,8 +350,9 @@ def test_a_campaign_of_the_daveml_autopilot_flies_what_rlvsim_run_flies():
     out = kernel(np.zeros((1, 1)), np.array([0]), 1)
     loop = prepare(load_scenario("nesc_case_13p1").with_duration(1.0), "daveml")
     rec = run(loop)
-    assert np.array_equal(out["deflection"][0], np.asarray(rec.outputs.deflection))
-    assert np.array_equal(out["attitude"][0][:, 1], np.asarray(rec.outputs.pitch))
+    deflection, pitch = np.asarray(rec.outputs.deflection), np.asarray(rec.outputs.pitch)
+    np.testing.assert_allclose(out["deflection"][0], deflection, rtol=0, atol=1e-13 * np.max(np.abs(deflection)))
+    np.testing.assert_allclose(out["attitude"][0][:, 1], pitch, rtol=0, atol=1e-13 * np.max(np.abs(pitch)))
     assert int(out["status"][0]) == 0 and np.isnan(out["metrics"]["max_abs_error_deg"]).all()
     pitch0 = dict(loop.meta.attrs)["trim_pitch_deg"]
     assert np.degrees(float(rec.outputs.pitch[0])) == pytest.approx(pitch0, abs=1e-9)  # the trimmed start

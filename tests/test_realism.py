@@ -169,10 +169,22 @@ def _same_bits(a: dict, b: dict):
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
 
 
-def test_a_switched_off_component_passes_its_input_through_bit_for_bit():
+def _same_to_rounding(a: dict, b: dict, rel: float = 1e-13):
+    """Equal to within ``rel`` of each record's largest value: two different programs (here
+    one with switched-off components in it, one without them) are free to differ in which
+    multiply-adds XLA:CPU fuses into FMA instructions, so they agree to the last bits, not
+    always in them (docs/benchmarks.md)."""
+    assert a.keys() == b.keys()
+    for k in a:
+        scale = float(np.max(np.abs(b[k])))
+        np.testing.assert_allclose(a[k], b[k], rtol=0.0, atol=rel * scale, err_msg=k)
+
+
+def test_a_switched_off_component_passes_its_input_through():
     """Measurement and command components switched off (``off``) fly the flight without
-    them bit for bit, and the turbulence that stays on draws the same numbers; the gyro's
-    records are NaN (it did not act). Switched on, they change the flight."""
+    them, to rounding (the ulps of a different program), and the turbulence that stays on
+    draws the same numbers; the gyro's records are NaN (it did not act). Switched on, they
+    change the flight by far more."""
     on = {
         "gust": _GUST,
         "turbulence": {"intensity": "severe"},
@@ -181,7 +193,7 @@ def test_a_switched_off_component_passes_its_input_through_bit_for_bit():
     }
     with_off, ds = _true_path(_case2(0.3, realism={**on, "off": ["gyro", "computation"]}))
     without, _ = _true_path(_case2(0.3, realism={"gust": _GUST, "turbulence": {"intensity": "severe"}}))
-    _same_bits(with_off, without)
+    _same_to_rounding(with_off, without)
     assert np.all(np.isnan(ds["gyro_bias"].values))
     acting, _ = _true_path(_case2(0.3, realism=on))
     assert np.max(np.abs(acting["deflection_command"] - without["deflection_command"])) > 1e-6

@@ -320,16 +320,22 @@ def observe(loop: ClosedLoop, carry: LoopCarry) -> tuple[LoopCarry, Sample]:
 
 def advance(loop: ClosedLoop, carry: LoopCarry, n_blocks: int) -> tuple[LoopCarry, Sample]:
     """``n_blocks`` output intervals of ``spec.save_every`` samples; the record of each
-    interval's first sample, stacked."""
+    interval's first sample, stacked. The sample is traced once: an interval is a loop of
+    ``save_every`` samples that records every sample (a few dozen scalars each) and keeps
+    the first record. Taking the first sample out of the loop, to record it alone, would
+    trace (and compile) the sample twice."""
+    every = loop.spec.save_every
 
     def block(carry: LoopCarry, _: None) -> tuple[LoopCarry, Sample]:
-        carry, rec = step(loop, carry)
+        if every == 1:
+            return step(loop, carry)
 
-        def inner(c: LoopCarry, _: None) -> tuple[LoopCarry, None]:
-            return step(loop, c)[0], None
+        def sample(c: LoopCarry, _: None) -> tuple[LoopCarry, Sample]:
+            return step(loop, c)
 
-        carry, _ = jax.lax.scan(inner, carry, None, length=loop.spec.save_every - 1)
-        return carry, rec
+        carry, recs = jax.lax.scan(sample, carry, None, length=every)
+        first: Sample = jax.tree_util.tree_map(lambda a: a[0], recs)
+        return carry, first
 
     done: tuple[LoopCarry, Sample] = jax.lax.scan(block, carry, None, length=n_blocks)
     return done

@@ -22,13 +22,36 @@ def _axpy(a, dx, x):
     return jax.tree_util.tree_map(lambda xi, di: xi + a * di, x, dx)
 
 
+#: the stages' offsets: stage i evaluates at ``t + c_i dt``, ``x + c_i dt k_(i-1)`` (k_0 at x)
+_STAGES = (0.0, 0.5, 0.5, 1.0)
+
+
+def _tree_where(cond, a, b):
+    return jax.tree_util.tree_map(lambda ai, bi: jnp.where(cond, ai, bi), a, b)
+
+
 def rk4_step(t: ArrayLike, x: PlantState, u: PlantInput, p: PlantParams, dt: float) -> tuple[PlantState, FlightOutputs]:
-    """One RK4 step of ``dt`` s from ``(t, x)``; returns the new state and the outputs at ``t``."""
+    """One RK4 step of ``dt`` s from ``(t, x)``; returns the new state and the outputs at ``t``.
+
+    The four stages are one loop over their offsets, so the plant is traced (and compiled)
+    once per step rather than four times. Each stage does the same operations as when
+    written out (the first stage's state is ``x`` itself, selected, not ``x + 0 k``), and the
+    increment combines them in the classical order. The step is bit-identical to the
+    unrolled one where the compiler does not fuse multiply-adds (``XLA_FLAGS=
+    --xla_cpu_max_isa=AVX``); with fused multiply-adds (XLA:CPU's default on FMA hardware),
+    which pairs are fused follows the program's layout, so the two agree to rounding
+    (docs/benchmarks.md)."""
     x = replace(x, deflection=actuator_update(p, t, x.deflection, u.deflection_command, dt))
-    k1, out = evaluate(t, x, u, p)
-    k2, _ = evaluate(t + 0.5 * dt, _axpy(0.5 * dt, k1, x), u, p)
-    k3, _ = evaluate(t + 0.5 * dt, _axpy(0.5 * dt, k2, x), u, p)
-    k4, _ = evaluate(t + dt, _axpy(dt, k3, x), u, p)
+
+    def stage(k_prev: PlantState, c: jax.Array) -> tuple[PlantState, tuple[PlantState, FlightOutputs]]:
+        xs = _tree_where(c == 0.0, x, _axpy(c * dt, k_prev, x))
+        k, out = evaluate(t + c * dt, xs, u, p)
+        return k, (k, out)
+
+    zero = jax.tree_util.tree_map(jnp.zeros_like, x)
+    _, (ks, outs) = jax.lax.scan(stage, zero, jnp.asarray(_STAGES))
+    k1, k2, k3, k4 = (jax.tree_util.tree_map(lambda a, i=i: a[i], ks) for i in range(4))
+    out = jax.tree_util.tree_map(lambda a: a[0], outs)
     incr = jax.tree_util.tree_map(lambda a, b, c, d: (a + 2.0 * b + 2.0 * c + d) / 6.0, k1, k2, k3, k4)
     x_new = _axpy(dt, incr, x)
     q = x_new.q_BI
