@@ -94,6 +94,15 @@ WORKLOADS: tuple[Workload, ...] = (
         {"duration_s": 0.02, "repeats": 1, "cases": (("case2", "pid", None),)},
     ),
     Workload(
+        "gradient",
+        "reverse mode through whole case-2 PID runs of 1, 5 and 25 s (checkpointed; 1 s also without): "
+        "compile times against the forward loop, run time, memory",
+        "gradient_horizon",
+        {"horizons": (1.0, 5.0, 25.0), "plain_up_to_s": 1.0},
+        {"horizons": (0.2, 1.0), "plain_up_to_s": 0.2},
+        {"horizons": (0.05,), "plain_up_to_s": 0.05},
+    ),
+    Workload(
         "closed_loop_cold",
         "`rlvsim run case1` in a fresh process, empty then warm compilation cache",
         "closed_loop_cold",
@@ -383,6 +392,17 @@ def summary_rows(record: dict) -> list[tuple[str, str, str]]:
                 "",
             )
             for c in r["cases"]
+        ]
+    if name == "gradient":
+        return [
+            (
+                f"{row['horizon_s']:g} s{'' if row['checkpoint'] else ', not checkpointed'}: gradient memory "
+                f"(forward {_fmt(row['forward_memory_mib'], 'MiB')}); compile {_fmt(row['gradient_compile_s'], 's')}, "
+                f"{_fmt(row['compile_ratio'])} x forward; run {_fmt(row['gradient_run_s'], 's')}",
+                _fmt(row["gradient_memory_mib"], "MiB"),
+                "",
+            )
+            for row in r["rows"]
         ]
     if name == "closed_loop_cold":
         return [

@@ -240,6 +240,77 @@ def compile_time(cases=COMPILE_CASES, duration_s: float = 5.0, repeats: int = 5)
     return {"duration_s": duration_s, "repeats": repeats, "cases": rows}
 
 
+def _tracking_cost(loop):
+    """``cparams -> ISE`` of the flight's tracking error (rad^2 s), a function for ``jax.grad``."""
+    import jax.numpy as jnp
+
+    from rlvsim._pytree import replace
+    from rlvsim.sim.closed_loop import run as run_loop
+
+    dt = loop.spec.save_every * loop.spec.dt_sample
+
+    def cost(cparams):
+        rec = run_loop(replace(loop, cparams=cparams))
+        return jnp.sum(rec.info["error"][:-1] ** 2) * dt
+
+    return cost
+
+
+def _memory_mib(compiled) -> float | None:
+    stats = compiled.memory_analysis()
+    if stats is None:
+        return None
+    return (stats.temp_size_in_bytes + stats.argument_size_in_bytes + stats.output_size_in_bytes) / 2**20
+
+
+def gradient_horizon(
+    scenario: str = "case2", controller: str = "pid", horizons=(1.0, 5.0, 25.0), plain_up_to_s: float = 1.0
+) -> dict:
+    """Reverse mode through whole runs (``jax.grad`` of the tracking error's ISE with respect
+    to every number of the controller's parameters) against the horizon: the forward run's
+    and the gradient's XLA compile times, the gradient's run time, and the memory XLA
+    assigns to each program (``memory_analysis``: temporaries, arguments and outputs), with
+    the loop checkpointed (``prepare(..., checkpoint=True)``) and, up to ``plain_up_to_s``,
+    without (every sample's residuals stored)."""
+    import jax
+
+    from rlvsim._pytree import replace
+
+    rows = []
+    for horizon in horizons:
+        sc = scenario_with(scenario, horizon)
+        base = replace(closed_loop_inputs(sc, controller), meta=None)
+        for checkpoint in (True, False):
+            if not checkpoint and horizon > plain_up_to_s:
+                continue
+            loop = replace(base, checkpoint=checkpoint)
+            cost = _tracking_cost(loop)
+            t0 = time.perf_counter()
+            fwd = jax.jit(cost).lower(loop.cparams).compile()
+            t1 = time.perf_counter()
+            grad = jax.jit(jax.grad(cost)).lower(loop.cparams).compile()
+            t2 = time.perf_counter()
+            jax.block_until_ready(grad(loop.cparams))
+            t3 = time.perf_counter()
+            g = jax.block_until_ready(grad(loop.cparams))
+            t4 = time.perf_counter()
+            finite = all(bool(np.all(np.isfinite(np.asarray(v)))) for v in jax.tree_util.tree_leaves(g))
+            rows.append(
+                {
+                    "horizon_s": horizon,
+                    "checkpoint": checkpoint,
+                    "forward_compile_s": t1 - t0,
+                    "gradient_compile_s": t2 - t1,
+                    "compile_ratio": (t2 - t1) / (t1 - t0),
+                    "gradient_run_s": min(t3 - t2, t4 - t3),
+                    "forward_memory_mib": _memory_mib(fwd),
+                    "gradient_memory_mib": _memory_mib(grad),
+                    "finite": finite,
+                }
+            )
+    return {"scenario": scenario, "controller": controller, "cost": "ISE of the tracking error", "rows": rows}
+
+
 BASELINES = ("ndi", "smc", "backstepping", "pid", "lqr")
 
 

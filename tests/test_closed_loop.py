@@ -167,18 +167,57 @@ def test_the_loop_is_a_pytree_that_vmap_batches(flown):
     assert not np.allclose(batched[1], rec.outputs.roll, rtol=0, atol=1e-9)
 
 
-def test_the_loop_is_differentiable(flown):
-    """Reverse mode through the whole run (the file's short PID run: its forward program,
-    compiled for ``flown``, serves the finite differences too) against a central difference."""
-    loop, _ = flown
+def _late_pitch(loop):
+    """``density_scale -> pitch at the end of the run`` (rad) through ``loop``."""
 
-    def late_roll(scale):
+    def late_pitch(scale):
         return run(replace(loop, plant=replace(loop.plant, density_scale=scale))).outputs.pitch[-1]
 
-    g = jax.grad(late_roll)(1.0)
+    return late_pitch
+
+
+@pytest.fixture(scope="module")
+def checkpointed_gradient(flown):
+    """The reverse-mode gradient of the late pitch through the file's PID run, checkpointed
+    (``prepare(..., checkpoint=True)``), compiled once for the tests below."""
+    loop, _ = flown
+    return jax.jit(jax.grad(_late_pitch(replace(loop, checkpoint=True)))).lower(1.0).compile()
+
+
+def test_the_loop_is_differentiable(flown, checkpointed_gradient):
+    """Reverse mode through the whole run, checkpointed, against a central difference of the
+    plain run (the file's short PID run: its forward program, compiled for ``flown``, serves
+    the differences). The checkpointed run flies the plain one's history, to rounding."""
+    loop, rec = flown
+    checkpointed = run(replace(loop, checkpoint=True))
+    assert checkpointed.time.shape == rec.time.shape and int(checkpointed.status) == 0
+    for name in ("roll", "pitch", "yaw", "omega_BI_B", "alpha", "beta", "deflection"):
+        a, b = np.asarray(getattr(checkpointed.outputs, name)), np.asarray(getattr(rec.outputs, name))
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-13 * np.max(np.abs(b)), err_msg=name)
+    g = checkpointed_gradient(1.0)
     h = 1e-4
-    fd = (late_roll(1.0 + h) - late_roll(1.0 - h)) / (2 * h)
+    late_pitch = _late_pitch(loop)
+    fd = (late_pitch(1.0 + h) - late_pitch(1.0 - h)) / (2 * h)
     assert np.isfinite(g) and g == pytest.approx(float(fd), rel=1e-4, abs=1e-12)
+
+
+def test_a_checkpointed_gradient_holds_memory_that_grows_slower_than_the_horizon(flown, checkpointed_gradient):
+    """XLA's memory for the checkpointed gradient of a 4 times longer run grows by less than 2
+    (the square root of 4): the carry is kept at about 2 sqrt(N) checkpoints and one output
+    interval's residuals at a time. Stored for every sample (``checkpoint=False``), the
+    residuals grow in proportion to the horizon, and this test fails (the benchmark
+    ``gradient`` measures both)."""
+    loop, _ = flown
+    longer = prepare(load_scenario("case2").with_duration(4 * DURATION), "pid", checkpoint=True)
+    compiled = jax.jit(jax.grad(_late_pitch(longer))).lower(1.0).compile()
+
+    def mib(c):
+        m = c.memory_analysis()
+        return (m.temp_size_in_bytes + m.argument_size_in_bytes + m.output_size_in_bytes) / 2**20
+
+    short, long = mib(checkpointed_gradient), mib(compiled)
+    assert 0 < short <= long < 2.0 * short, (short, long)
+    assert np.isfinite(compiled(1.0))
 
 
 # --------------------------------------------------------------------------- the design context

@@ -35,6 +35,7 @@ inside the loop, so one bad member does not stop a batch.
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any, NamedTuple, TypeVar
 
 import jax
@@ -119,6 +120,9 @@ class ClosedLoop:
     spec: LoopSpec = static_field(default=None)
     #: run in host-side chunks of this many output intervals (0: one compiled loop)
     chunk_blocks: int = static_field(default=0)
+    #: for reverse mode: keep the carry only at checkpoints and recompute the samples
+    #: between them (``advance``); the forward run computes the same history
+    checkpoint: bool = static_field(default=False)
     meta: RunMeta | None = static_field(default=None)
     #: the start time (s; static: the times are ``t0 + i dt`` folded at compile time)
     t0: float = static_field(default=0.0)
@@ -323,7 +327,8 @@ def advance(loop: ClosedLoop, carry: LoopCarry, n_blocks: int) -> tuple[LoopCarr
     interval's first sample, stacked. The sample is traced once: an interval is a loop of
     ``save_every`` samples that records every sample (a few dozen scalars each) and keeps
     the first record. Taking the first sample out of the loop, to record it alone, would
-    trace (and compile) the sample twice."""
+    trace (and compile) the sample twice. With ``loop.checkpoint`` the intervals are
+    nested in segments under ``jax.checkpoint`` (``_checkpointed``), for reverse mode."""
     every = loop.spec.save_every
 
     def block(carry: LoopCarry, _: None) -> tuple[LoopCarry, Sample]:
@@ -337,8 +342,50 @@ def advance(loop: ClosedLoop, carry: LoopCarry, n_blocks: int) -> tuple[LoopCarr
         first: Sample = jax.tree_util.tree_map(lambda a: a[0], recs)
         return carry, first
 
-    done: tuple[LoopCarry, Sample] = jax.lax.scan(block, carry, None, length=n_blocks)
-    return done
+    if not loop.checkpoint:
+        done: tuple[LoopCarry, Sample] = jax.lax.scan(block, carry, None, length=n_blocks)
+        return done
+    return _checkpointed(block, carry, n_blocks)
+
+
+def checkpoint_layout(n_blocks: int) -> tuple[int, int]:
+    """``(segments, blocks per segment)`` of a checkpointed run of ``n_blocks`` output
+    intervals: about ``sqrt(n_blocks)`` of each, at least ``n_blocks`` in all; exactly
+    ``n_blocks`` where it has a divisor between half its square root and its square root."""
+    if n_blocks <= 1:
+        return max(n_blocks, 1), 1
+    root = math.isqrt(n_blocks - 1) + 1  # ceil(sqrt(n_blocks))
+    for m in range(root, (root + 1) // 2 - 1, -1):
+        if n_blocks % m == 0:
+            return n_blocks // m, m
+    return -(-n_blocks // root), root
+
+
+def _checkpointed(block: Any, carry: LoopCarry, n_blocks: int) -> tuple[LoopCarry, Sample]:
+    """``n_blocks`` intervals as two nested loops, each body under ``jax.checkpoint``: the
+    reverse pass stores the carry at the start of each segment and of each interval of
+    the segment being differentiated, and recomputes one interval's samples at a time.
+    With ``q`` segments of ``m`` intervals (both about ``sqrt(n_blocks)``) it holds
+    ``q + m`` carries and one interval's residuals instead of every sample's: memory grows
+    as the square root of the horizon, for about one more forward pass of compute. When
+    ``q m`` exceeds ``n_blocks``, the last segment's surplus intervals are flown frozen
+    (their carry is not taken) and their records dropped."""
+    q, m = checkpoint_layout(n_blocks)
+    interval = jax.checkpoint(block, prevent_cse=False)
+
+    def segment(c: LoopCarry, k: jax.Array) -> tuple[LoopCarry, Sample]:
+        def one(ci: LoopCarry, j: jax.Array) -> tuple[LoopCarry, Sample]:
+            new, rec = interval(ci, None)
+            if q * m == n_blocks:
+                return new, rec
+            return _tree_where(k * m + j < n_blocks, new, ci), rec
+
+        done: tuple[LoopCarry, Sample] = jax.lax.scan(one, c, jnp.arange(m))
+        return done
+
+    carry, recs = jax.lax.scan(jax.checkpoint(segment, prevent_cse=False), carry, jnp.arange(q))
+    flat: Sample = jax.tree_util.tree_map(lambda a: a.reshape((q * m, *a.shape[2:]))[:n_blocks], recs)
+    return carry, flat
 
 
 def _records(samples: Sample, last: Sample, carry: LoopCarry) -> Records:

@@ -258,13 +258,17 @@ def prepare(
     parameters: Mapping[str, Any] | str | Path | None = None,
     *,
     chunk_blocks: int = 0,
+    checkpoint: bool = False,
 ) -> ClosedLoop:
     """The ``ClosedLoop`` of ``scenario`` (a ``Scenario``, shipped name or TOML path) flown
     by ``controller``: a registered name (``rlvsim list``), ``path/to/file.py:ClassName``,
     a controller class, or ``none`` (the open-loop schedule). ``parameters``: the controller's parameters (a
     dict or a TOML file) instead of the scenario's ``[controllers.<name>]``.
     ``chunk_blocks``: run on the host in chunks of that many output intervals (one compiled
-    chunk serves every duration; not traceable)."""
+    chunk serves every duration; not traceable). ``checkpoint``: for reverse mode
+    (``jax.grad`` through ``run``), keep the loop's carry only at about ``2 sqrt(N)``
+    checkpoints of an ``N``-interval run and recompute the samples between them
+    (``closed_loop.advance``): memory grows as the square root of the horizon."""
     from rlvsim.control.registry import resolve
     from rlvsim.sim.trim import trim_in_loop
 
@@ -283,6 +287,7 @@ def prepare(
             realism=chain,
             realism_params=chain_params,
             chunk_blocks=chunk_blocks,
+            checkpoint=checkpoint,
             meta=_plant_meta(scenario, "none", None, None),
         )
     cls = resolve(controller)
@@ -327,6 +332,7 @@ def prepare(
         realism=chain,
         spec=spec,
         chunk_blocks=chunk_blocks,
+        checkpoint=checkpoint,
         meta=_plant_meta(scenario, name, float(rate), ctrl, attrs),
     )
 
