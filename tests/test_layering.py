@@ -8,7 +8,7 @@ import pytest
 
 SRC = pathlib.Path(__file__).resolve().parents[1] / "src" / "rlvsim"
 PLANT = ("environment", "vehicle", "dynamics", "realism")
-ABOVE = ("control", "sim", "campaign", "analysis", "verify", "cli", "scenario")
+ABOVE = ("control", "sim", "campaign", "analysis", "tune", "verify", "cli", "scenario")
 
 
 def _imports(path: pathlib.Path):
@@ -42,7 +42,7 @@ def test_the_check_sees_lazy_imports(tmp_path):
 # --------------------------------------------------------------------------- rooms and circles
 
 #: the rooms, lowest first: a module imports only from its own room or those below
-ROOMS = ("base", "plant", "control", "scenario", "sim", "campaign", "analysis", "verify", "cli")
+ROOMS = ("base", "plant", "control", "scenario", "sim", "campaign", "analysis", "tune", "verify", "cli")
 #: imports allowed upwards: the package's facade (rlvsim/__init__.py, __main__) and the
 #: result object's lazy plotting and metrics-table imports
 ALLOWED_UP = {("rlvsim.sim.result", "rlvsim.analysis.plots"), ("rlvsim.sim.result", "rlvsim.analysis.run_table")}

@@ -210,6 +210,9 @@ def _make_parser(dimension: str, gt, ge, lt, le, vector: int | None):
             raise ValueError(f"{show(value)} {unit} is out of range; allowed: {bounds}")
         return float(si[0]) if vector is None else tuple(float(v) for v in si)
 
+    # what the field holds, for tools that read a section back (rlvsim.control.tunable)
+    parse.dimension = dimension  # type: ignore[attr-defined]
+    parse.vector = vector  # type: ignore[attr-defined]
     return parse
 
 

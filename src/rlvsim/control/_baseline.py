@@ -32,11 +32,11 @@ def tracking_errors(meas, ref):
     return x, xdot, ref.y - x, ref.y_dot - xdot
 
 
-def pd_gains(natural_frequency, damping) -> tuple[np.ndarray, np.ndarray]:
+def pd_gains(natural_frequency, damping) -> tuple[jnp.ndarray, jnp.ndarray]:
     """``(Kp, Kd) = (omega^2, 2 zeta omega)`` per channel: ``e'' + Kd e' + Kp e = 0`` has the
     poles ``-zeta omega +- j omega sqrt(1 - zeta^2)``."""
-    w, z = np.asarray(natural_frequency, dtype=float), np.asarray(damping, dtype=float)
-    return w * w, 2.0 * z * w
+    w, z = jnp.asarray(natural_frequency, dtype=float), jnp.asarray(damping, dtype=float)
+    return w * w, 2.0 * z * w  # jnp: traceable in the gains (rlvsim.control.tunable)
 
 
 def initial_model(ctx):
@@ -89,4 +89,5 @@ def linearise(ctx, u_trim: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarra
 
 
 def as_array(values) -> jnp.ndarray:
-    return jnp.asarray(np.asarray(values, dtype=float))
+    """``values`` as a float64 array; a tracer (a tuned field, rlvsim.control.tunable) stays one."""
+    return jnp.asarray(values, dtype=float)

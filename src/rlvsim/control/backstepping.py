@@ -26,6 +26,7 @@ from rlvsim._pytree import pytree_dataclass
 from rlvsim.config import Strict, quantity, quantity_vec
 from rlvsim.control._baseline import CHANNEL, as_array, tracking_errors
 from rlvsim.control._inversion import REGULARISED, InversionState, ModelInversion
+from rlvsim.control.tunable import Tunable
 from rlvsim.vehicle.model import Vehicle
 
 
@@ -35,9 +36,9 @@ class BacksteppingSection(Strict):
     error's poles are then ``-4 +- 1j`` rad/s (natural frequency 4.12 rad/s, damping 0.97)."""
 
     #: c1: the angle error's gain in the virtual rate alpha = y_d' + c1 e1
-    c1: Annotated[tuple[float, ...], quantity_vec("per_second", 3, gt=0)] = (4.0, 4.0, 4.0)
+    c1: Annotated[tuple[float, ...], quantity_vec("per_second", 3, gt=0), Tunable(0.5, 30.0)] = (4.0, 4.0, 4.0)
     #: c2: the rate error's gain in u
-    c2: Annotated[tuple[float, ...], quantity_vec("per_second", 3, gt=0)] = (4.0, 4.0, 4.0)
+    c2: Annotated[tuple[float, ...], quantity_vec("per_second", 3, gt=0), Tunable(0.5, 30.0)] = (4.0, 4.0, 4.0)
     regularisation: Annotated[float, quantity("dimensionless", gt=0, lt=1)] = 1e-6
 
 

@@ -24,6 +24,7 @@ from rlvsim._pytree import pytree_dataclass
 from rlvsim.config import Strict, quantity, quantity_vec
 from rlvsim.control._baseline import CHANNEL, as_array, pd_gains, tracking_errors
 from rlvsim.control._inversion import REGULARISED, InversionState, ModelInversion
+from rlvsim.control.tunable import Tunable
 from rlvsim.vehicle.model import Vehicle
 
 
@@ -32,9 +33,17 @@ class NdiSection(Strict):
     a decade above the fastest command of the paper's cases (0.4 rad/s)."""
 
     #: omega of the error dynamics e'' + 2 zeta omega e' + omega^2 e = 0, per channel
-    natural_frequency: Annotated[tuple[float, ...], quantity_vec("angular_rate", 3, gt=0)] = (4.0, 4.0, 4.0)
+    natural_frequency: Annotated[tuple[float, ...], quantity_vec("angular_rate", 3, gt=0), Tunable(0.5, 30.0)] = (
+        4.0,
+        4.0,
+        4.0,
+    )
     #: zeta of the error dynamics, per channel
-    damping: Annotated[tuple[float, ...], quantity_vec("dimensionless", 3, gt=0)] = (0.7, 0.7, 0.7)
+    damping: Annotated[tuple[float, ...], quantity_vec("dimensionless", 3, gt=0), Tunable(0.2, 3.0)] = (
+        0.7,
+        0.7,
+        0.7,
+    )
     #: relative singular value of g below which its inverse is regularised
     regularisation: Annotated[float, quantity("dimensionless", gt=0, lt=1)] = 1e-6
 

@@ -34,6 +34,7 @@ import numpy as np
 from rlvsim._pytree import pytree_dataclass
 from rlvsim.config import Strict, quantity_vec
 from rlvsim.control._baseline import CHANNEL, SURFACE, as_array, initial_model, tracking_errors, trim_deflection
+from rlvsim.control.tunable import Tunable
 from rlvsim.dynamics.rigid_body import plant_input
 
 
@@ -43,11 +44,23 @@ class PidSection(Strict):
     the integrator's real pole at 4 rad/s."""
 
     #: omega of the placed complex pair
-    natural_frequency: Annotated[tuple[float, ...], quantity_vec("angular_rate", 3, gt=0)] = (4.0, 4.0, 4.0)
+    natural_frequency: Annotated[tuple[float, ...], quantity_vec("angular_rate", 3, gt=0), Tunable(0.5, 30.0)] = (
+        4.0,
+        4.0,
+        4.0,
+    )
     #: zeta of the placed complex pair
-    damping: Annotated[tuple[float, ...], quantity_vec("dimensionless", 3, gt=0)] = (0.7, 0.7, 0.7)
+    damping: Annotated[tuple[float, ...], quantity_vec("dimensionless", 3, gt=0), Tunable(0.2, 3.0)] = (
+        0.7,
+        0.7,
+        0.7,
+    )
     #: p: the placed real pole (the integrator's)
-    integral_pole: Annotated[tuple[float, ...], quantity_vec("angular_rate", 3, gt=0)] = (4.0, 4.0, 4.0)
+    integral_pole: Annotated[tuple[float, ...], quantity_vec("angular_rate", 3, gt=0), Tunable(0.1, 30.0)] = (
+        4.0,
+        4.0,
+        4.0,
+    )
     #: feed the trim deflection -g^-1 f at the initial condition forward
     trim_feedforward: bool = True
 
@@ -67,10 +80,12 @@ class PidState:
     z: jnp.ndarray  # (3,) integral of the error, rad s
 
 
-def placed_gains(b, natural_frequency, damping, integral_pole) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def placed_gains(b, natural_frequency, damping, integral_pole) -> tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray]:
     """``(Kp, Ki, Kd)`` placing the roots of ``s^3 + b Kd s^2 + b Kp s + b Ki`` at
-    ``-p`` and ``-zeta omega +- j omega sqrt(1 - zeta^2)``, per channel."""
-    b, w, z, p = (np.asarray(v, dtype=float) for v in (b, natural_frequency, damping, integral_pole))
+    ``-p`` and ``-zeta omega +- j omega sqrt(1 - zeta^2)``, per channel (``jnp``: traceable
+    in the placed roots, rlvsim.control.tunable; ``b`` is the model's, checked on the host)."""
+    b = np.asarray(b, dtype=float)
+    w, z, p = (jnp.asarray(v, dtype=float) for v in (natural_frequency, damping, integral_pole))
     if np.any(np.abs(b) <= 0.0):
         raise ValueError(
             f"pid: the model's control effectiveness diag(g) = {b} has a zero entry at the initial "

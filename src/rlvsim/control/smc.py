@@ -31,6 +31,7 @@ from rlvsim.config import Strict, quantity, quantity_vec
 from rlvsim.control._baseline import CHANNEL, as_array, tracking_errors
 from rlvsim.control._inversion import REGULARISED, InversionState, ModelInversion
 from rlvsim.control.tracking import sgn
+from rlvsim.control.tunable import Tunable
 from rlvsim.vehicle.model import Vehicle
 
 _DEG = math.pi / 180.0
@@ -49,13 +50,19 @@ class SmcSection(Strict):
       is at most ``phi |d| / (K lambda)`` = 0.04 deg; 0 gives the sign function.
     """
 
-    surface_slope: Annotated[tuple[float, ...], quantity_vec("per_second", 3, gt=0)] = (4.0, 4.0, 4.0)
-    reaching_gain: Annotated[tuple[float, ...], quantity_vec("angular_acceleration", 3, gt=0)] = (
+    surface_slope: Annotated[tuple[float, ...], quantity_vec("per_second", 3, gt=0), Tunable(0.5, 30.0)] = (
+        4.0,
+        4.0,
+        4.0,
+    )
+    reaching_gain: Annotated[
+        tuple[float, ...], quantity_vec("angular_acceleration", 3, gt=0), Tunable(0.1 * _DEG, 200.0 * _DEG)
+    ] = (
         6.0 * _DEG,
         6.0 * _DEG,
         6.0 * _DEG,
     )
-    boundary_layer: Annotated[float, quantity("angular_rate", ge=0)] = 0.3 * _DEG
+    boundary_layer: Annotated[float, quantity("angular_rate", ge=0), Tunable(0.01 * _DEG, 30.0 * _DEG)] = 0.3 * _DEG
     regularisation: Annotated[float, quantity("dimensionless", gt=0, lt=1)] = 1e-6
 
 

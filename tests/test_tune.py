@@ -1,0 +1,180 @@
+"""Gain tuning: tunable fields and their coordinates, the costs' metrics against the
+workbench's, the controller's build traced in the tuned values, and the gradient of a
+whole flight's cost against central differences."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import rlvsim
+from rlvsim.analysis import standard_metrics as sm
+from rlvsim.control.registry import resolve
+from rlvsim.control.tunable import Tunable, section_table, tunable_fields, with_values
+from rlvsim.scenario import load_scenario
+from rlvsim.sim.closed_loop import run
+from rlvsim.sim.prepare import controller_section, design_context, prepare
+from rlvsim.tune import costs
+from rlvsim.tune.problem import TuningProblem, record_times
+
+TUNABLE = ("pid", "ndi", "smc", "backstepping")
+
+
+# --------------------------------------------------------------------------- coordinates
+@pytest.mark.parametrize("scale", ["log", "linear"])
+def test_every_coordinate_lands_inside_the_bounds_and_maps_back(scale):
+    t = Tunable(0.5, 30.0, scale)
+    z = np.linspace(-20.0, 20.0, 81)
+    v = np.asarray(t.from_coordinate(jnp.asarray(z)))
+    assert np.all(v > 0.5) and np.all(v < 30.0) and np.all(np.diff(v) > 0)
+    # the logit's slope 1/(u (1 - u)) ~ e^|z| magnifies the rounding of u near the bounds
+    assert np.all(np.abs(t.to_coordinate(v) - z) <= 1e-14 * (1.0 + np.exp(np.abs(z))))
+    mid = float(t.from_coordinate(0.0))
+    assert mid == pytest.approx(np.sqrt(0.5 * 30.0) if scale == "log" else 15.25, rel=1e-12)
+    with pytest.raises(ValueError, match="strictly inside"):
+        t.to_coordinate(30.0)
+
+
+def test_bad_bounds_are_refused():
+    with pytest.raises(ValueError, match="lower < upper"):
+        Tunable(2.0, 1.0)
+    with pytest.raises(ValueError, match="positive lower bound"):
+        Tunable(0.0, 1.0, "log")
+    with pytest.raises(ValueError, match="allowed: log, linear"):
+        Tunable(0.1, 1.0, "cubic")
+
+
+@pytest.mark.parametrize("name", TUNABLE)
+def test_every_shipped_value_of_a_tunable_field_is_inside_its_bounds(name):
+    cls = resolve(name)
+    fields = tunable_fields(cls.Parameters)
+    assert fields, name
+    section = cls.Parameters()
+    for f in fields:
+        z = np.atleast_1d(f.tunable.to_coordinate(getattr(section, f.name)))
+        assert z.size == (f.size or 1) and np.all(np.isfinite(z)), f.name
+
+
+def test_the_docs_table_lists_every_tunable_field():
+    """docs/tuning.md's table of tunable fields and scales is the controllers' declarations."""
+    import pathlib
+    import re
+
+    text = (pathlib.Path(__file__).resolve().parents[1] / "docs" / "tuning.md").read_text()
+    rows = {
+        m[1]: (re.findall(r"`(\w+)`", m[2]), m[3]) for m in re.finditer(r"^\| `(\w+)` \| (.*) \| (\w+) \|$", text, re.M)
+    }
+    assert set(rows) == set(TUNABLE)
+    for name, (names, scale) in rows.items():
+        fields = tunable_fields(resolve(name).Parameters)
+        assert names == [f.name for f in fields] and {f.tunable.scale for f in fields} == {scale}, name
+
+
+def test_a_section_table_reads_back_as_the_same_section():
+    cls = resolve("smc")
+    section = cls.Parameters()
+    again = cls.Parameters.model_validate(section_table(section))
+    assert again == section
+
+
+# --------------------------------------------------------------------------- the costs' metrics
+@pytest.fixture(scope="module")
+def pid_run():
+    """A 1-s case-2 PID run: its dataset (deg) and its records (SI)."""
+    sc = load_scenario("case2").with_duration(1.0)
+    loop = prepare(sc, "pid")
+    return rlvsim.simulate(sc, "pid").dataset, loop, run(loop)
+
+
+@pytest.mark.parametrize("t_start", [0.3, 0.315, 0.0])
+def test_the_costs_metrics_are_the_workbench_metrics(pid_run, t_start):
+    """ISE, ITAE, effort and total variation of the JAX costs equal the NumPy functions of
+    rlvsim.analysis.standard_metrics on the same run, per channel summed, for a window that
+    starts on a record (0.3 s), between two (0.315 s: interpolated) and at the start."""
+    ds, loop, rec = pid_run
+    t = ds["time"].values
+    np.testing.assert_allclose(record_times(loop), t, rtol=0, atol=1e-12)
+    e, u = ds["error"].values, ds["deflection_command"].values
+    win = costs.Window.of(t, t_start)
+    expected = {
+        "ise": sum(sm.ise(t, e[:, k], t_start) for k in range(3)),
+        "itae": sum(sm.itae(t, e[:, k], t_start) for k in range(3)),
+        "effort": sum(sm.control_effort(t, u[:, k], t_start) for k in range(3)),
+        "total_variation": sum(sm.total_variation(t, u[:, k], t_start) for k in range(3)),
+    }
+    got = {
+        "ise": costs.ise(win, e),
+        "itae": costs.itae(win, e),
+        "effort": costs.effort(win, u),
+        "total_variation": costs.total_variation(win, u),
+    }
+    for k, v in expected.items():
+        assert v > 0 and float(got[k]) == pytest.approx(v, rel=1e-12), k
+    # and from the records in SI, as the tuning cost takes them
+    act = loop.plant.vehicle.actuators
+    terms = costs.run_terms(
+        win, rec.info["error"], rec.plant_input.deflection_command, act.position_limit, act.rate_limit
+    )
+    for k, v in expected.items():
+        assert float(terms[k]) == pytest.approx(v, rel=1e-9), k
+
+
+def test_the_penalties_are_zero_inside_the_limits_and_grow_outside():
+    t = np.linspace(0.0, 1.0, 11)
+    win = costs.Window.of(t)
+    u = np.zeros((11, 3))
+    u[3:6, 1] = 12.0  # deg: 2 deg beyond a 10-deg limit for three held samples, 0.1 s each
+    assert float(costs.limit_excess(win, u, [10.0, 10.0, 10.0])) == pytest.approx(3 * 0.1 * 4.0, rel=1e-12)
+    assert float(costs.limit_excess(win, u, [20.0, 20.0, 20.0])) == 0.0
+    # the jumps of 12 deg in 0.1 s are 120 deg/s: 20 beyond a 100-deg/s limit, twice
+    assert float(costs.rate_excess(win, u, [100.0] * 3)) == pytest.approx(2 * 0.1 * 400.0, rel=1e-12)
+    assert float(costs.rate_excess(win, u, [200.0] * 3)) == 0.0
+
+
+def test_cost_weights_name_what_is_allowed():
+    with pytest.raises(ValueError, match="allowed: ise, itae"):
+        costs.CostWeights.of({"iae": 1.0})
+    with pytest.raises(ValueError, match=">= 0"):
+        costs.CostWeights.of({"ise": -1.0})
+
+
+# --------------------------------------------------------------------------- the build, traced
+@pytest.mark.parametrize("name", ["pid", "ndi"])
+def test_a_build_traced_in_the_tuned_values_gives_the_shipped_numbers(name):
+    sc = load_scenario("case2").with_duration(0.1)
+    cls = resolve(name)
+    section = controller_section(sc, cls)
+    ctx = design_context(sc, 1.0 / sc.spec.controller.sample_rate)
+    _, eager = cls.build(section, ctx)
+    values = {f.name: jnp.asarray(getattr(section, f.name), dtype=float) for f in tunable_fields(cls.Parameters)}
+    traced = jax.jit(lambda v: cls.build(with_values(section, v), ctx)[1])(values)
+    for a, b in zip(jax.tree_util.tree_leaves(traced), jax.tree_util.tree_leaves(eager), strict=True):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-15, atol=0)
+
+
+def test_an_unknown_tunable_parameter_is_refused_with_the_allowed_ones():
+    from rlvsim.config import InputError
+
+    with pytest.raises(InputError, match="allowed: natural_frequency, damping, integral_pole"):
+        TuningProblem([load_scenario("case2").with_duration(0.1)], "pid", params=["Kp"])
+
+
+# --------------------------------------------------------------------------- the gradient
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["pid", "ndi"])
+def test_the_gradient_of_a_whole_flight_matches_central_differences(name):
+    """The reverse-mode gradient of the 25-s case2_mismatch cost (ISE and the penalties,
+    from 2 s), along a random direction of every tunable component, against a central
+    difference of the cost."""
+    problem = TuningProblem(["case2_mismatch"], name, metrics_start=2.0)
+    z0 = jnp.asarray(problem.initial())
+    cost = jax.jit(problem.cost)
+    value, grad = jax.jit(jax.value_and_grad(problem.cost))(z0)
+    direction = np.random.default_rng(7).standard_normal(z0.size)
+    direction /= np.linalg.norm(direction)
+    h = 1e-4
+    fd = (cost(z0 + h * direction) - cost(z0 - h * direction)) / (2 * h)
+    assert np.isfinite(value) and float(value) == pytest.approx(float(cost(z0)), rel=1e-12)
+    assert float(jnp.dot(grad, direction)) == pytest.approx(float(fd), rel=1e-5)
