@@ -12,14 +12,14 @@ import pytest
 import rlvsim
 from rlvsim.analysis import standard_metrics as sm
 from rlvsim.control.registry import resolve
-from rlvsim.control.tunable import Tunable, section_table, tunable_fields, with_values
+from rlvsim.control.tunable import Tunable, controller_tunables, section_table, tunable_fields, with_values
 from rlvsim.scenario import load_scenario
 from rlvsim.sim.closed_loop import run
 from rlvsim.sim.prepare import controller_section, design_context, prepare
 from rlvsim.tune import costs
 from rlvsim.tune.problem import TuningProblem, record_times
 
-TUNABLE = ("pid", "ndi", "smc", "backstepping")
+TUNABLE = ("cafhc", "afhc", "pid", "ndi", "smc", "backstepping")
 
 
 # --------------------------------------------------------------------------- coordinates
@@ -49,9 +49,9 @@ def test_bad_bounds_are_refused():
 @pytest.mark.parametrize("name", TUNABLE)
 def test_every_shipped_value_of_a_tunable_field_is_inside_its_bounds(name):
     cls = resolve(name)
-    fields = tunable_fields(cls.Parameters)
+    fields = controller_tunables(cls)
     assert fields, name
-    section = cls.Parameters()
+    section = controller_section(load_scenario("case2"), cls)  # CAFHC's Rx, R0 have no default
     for f in fields:
         z = np.atleast_1d(f.tunable.to_coordinate(getattr(section, f.name)))
         assert z.size == (f.size or 1) and np.all(np.isfinite(z)), f.name
@@ -68,7 +68,7 @@ def test_the_docs_table_lists_every_tunable_field():
     }
     assert set(rows) == set(TUNABLE)
     for name, (names, scale) in rows.items():
-        fields = tunable_fields(resolve(name).Parameters)
+        fields = controller_tunables(resolve(name))
         assert names == [f.name for f in fields] and {f.tunable.scale for f in fields} == {scale}, name
 
 
@@ -141,7 +141,36 @@ def test_cost_weights_name_what_is_allowed():
 
 
 # --------------------------------------------------------------------------- the build, traced
-@pytest.mark.parametrize("name", ["pid", "ndi"])
+def test_the_traced_lyapunov_solution_is_scipys():
+    """CAFHC's P B of eq. (26) in the Lyapunov form (r = 2 rho^2), closed form in JAX, against
+    SciPy's ``solve_continuous_lyapunov`` through ``solve_tracking_riccati``."""
+    from rlvsim.control.riccati import error_dynamics, lyapunov_PB, solve_tracking_riccati
+
+    for k1, k2, q in [(5.0, 40.0, (1.0, 1.0)), (0.7, 300.0, (3.0, 0.02)), (40.0, 2.0, (1e-3, 50.0))]:
+        A, B = error_dynamics(k1, k2)
+        sol = solve_tracking_riccati(A, B, np.diag(q), 0.2, 2 * 0.2**2)
+        assert sol.kind == "lyapunov"
+        PB = np.asarray(lyapunov_PB(k1, k2, q))
+        # SciPy's Bartels-Stewart solution carries its own rounding (1e-12 relative on p12 of
+        # the third case, which the closed form gives exactly: q1 / (2 k2) = 2.5e-4)
+        np.testing.assert_allclose(PB, (sol.P @ B)[:, 0], rtol=1e-11)
+        p12, p22 = PB
+        P = np.array([[k2 * p22 + k1 * p12, p12], [p12, p22]])
+        residual = A.T @ P + P @ A + np.diag(q)
+        assert np.max(np.abs(residual)) <= 1e-14 * np.max(np.abs(P @ A))
+
+
+def test_tuning_cafhcs_riccati_gains_needs_the_papers_r():
+    from rlvsim.config import InputError
+    from rlvsim.control.cafhc import gains_of
+
+    section = controller_section(load_scenario("case2"), resolve("cafhc"))
+    given_r = section.model_copy(update={"r": (0.08, 0.08, 0.08)})
+    with pytest.raises(InputError, match="cafhc.r: tuning k1, k2, rho or Q_diagonal needs r left out"):
+        jax.jit(lambda k1: gains_of(with_values(given_r, {"k1": k1})).PB)(jnp.asarray(section.k1))
+
+
+@pytest.mark.parametrize("name", ["pid", "ndi", "cafhc"])
 def test_a_build_traced_in_the_tuned_values_gives_the_shipped_numbers(name):
     sc = load_scenario("case2").with_duration(0.1)
     cls = resolve(name)
@@ -150,8 +179,10 @@ def test_a_build_traced_in_the_tuned_values_gives_the_shipped_numbers(name):
     _, eager = cls.build(section, ctx)
     values = {f.name: jnp.asarray(getattr(section, f.name), dtype=float) for f in tunable_fields(cls.Parameters)}
     traced = jax.jit(lambda v: cls.build(with_values(section, v), ctx)[1])(values)
+    # CAFHC's P B: the closed form traced, SciPy's solver on the host (to rounding)
+    rtol = 1e-13 if name == "cafhc" else 1e-15
     for a, b in zip(jax.tree_util.tree_leaves(traced), jax.tree_util.tree_leaves(eager), strict=True):
-        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-15, atol=0)
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=rtol, atol=0)
 
 
 def test_an_unknown_tunable_parameter_is_refused_with_the_allowed_ones():

@@ -43,6 +43,9 @@ class AFHC:
     #: the same gains as CAFHC: ``[controllers.afhc]``, else ``[controllers.cafhc]`` (or ``[cafhc]``)
     Parameters: ClassVar[type] = CafhcSection
     parameter_sections: ClassVar[tuple[str, ...]] = ("cafhc",)
+    #: the section's tunable fields that AFHC's law uses (the others act in CAFHC's
+    #: identification model and stabilisation controller only)
+    tunable: ClassVar[tuple[str, ...]] = ("k1", "k2", "rho", "gamma_f", "gamma_g")
     DIAGNOSTICS: ClassVar[dict] = DIAGNOSTICS
 
     @classmethod

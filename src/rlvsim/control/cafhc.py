@@ -36,7 +36,7 @@ from rlvsim import linalg3 as la
 from rlvsim._pytree import pytree_dataclass
 from rlvsim.config import InputError, Strict, quantity, quantity_vec
 from rlvsim.control.fuzzy import FuzzySets, basis, n_rules, uniform_sets
-from rlvsim.control.riccati import error_dynamics, solve_tracking_riccati
+from rlvsim.control.riccati import error_dynamics, lyapunov_PB, solve_tracking_riccati
 from rlvsim.control.tracking import (
     AdaptiveParameters,
     adaptive_advance,
@@ -46,6 +46,7 @@ from rlvsim.control.tracking import (
     regularised_solve,
     sgn,
 )
+from rlvsim.control.tunable import Tunable
 from rlvsim.dynamics.attitude_model import attitude_model
 from rlvsim.dynamics.rigid_body import plant_input
 from rlvsim.vehicle.model import Vehicle
@@ -198,10 +199,20 @@ RICCATI_RANGE = {"k": (1e-3, 1e4), "rho": (1e-3, 1e3), "r": (1e-6, 1e6), "Q": (1
 
 
 class CafhcSection(Strict):
-    k1: Annotated[tuple[float, ...], quantity_vec("per_second", 3, le=RICCATI_RANGE["k"][1])] = (5.0, 5.0, 5.0)
-    k2: Annotated[tuple[float, ...], quantity_vec("per_second2", 3, le=RICCATI_RANGE["k"][1])] = (40.0, 25.0, 30.0)
+    k1: Annotated[tuple[float, ...], quantity_vec("per_second", 3, le=RICCATI_RANGE["k"][1]), Tunable(0.5, 50.0)] = (
+        5.0,
+        5.0,
+        5.0,
+    )
+    k2: Annotated[tuple[float, ...], quantity_vec("per_second2", 3, le=RICCATI_RANGE["k"][1]), Tunable(1.0, 1000.0)] = (
+        40.0,
+        25.0,
+        30.0,
+    )
     rho: Annotated[
-        tuple[float, ...], quantity_vec("dimensionless", 3, ge=RICCATI_RANGE["rho"][0], le=RICCATI_RANGE["rho"][1])
+        tuple[float, ...],
+        quantity_vec("dimensionless", 3, ge=RICCATI_RANGE["rho"][0], le=RICCATI_RANGE["rho"][1]),
+        Tunable(0.01, 10.0),
     ] = (0.2, 0.2, 0.2)
     r: Annotated[
         tuple[float, ...] | None, quantity_vec("dimensionless", 3, ge=RICCATI_RANGE["r"][0], le=RICCATI_RANGE["r"][1])
@@ -209,15 +220,39 @@ class CafhcSection(Strict):
     Q_diagonal: Annotated[
         tuple[float, ...], quantity_vec("dimensionless", 2, ge=RICCATI_RANGE["Q"][0], le=RICCATI_RANGE["Q"][1])
     ] = (1.0, 1.0)
-    beta: Annotated[tuple[float, ...], quantity_vec("dimensionless", 3, ge=0)] = (1.0, 1.0, 1.0)
-    alpha_F: Annotated[tuple[float, ...], quantity_vec("per_second", 3, gt=0)] = (12.0, 10.0, 12.0)
-    gamma_f: Annotated[tuple[float, ...], quantity_vec("dimensionless", 3, ge=0)] = (100.0, 100.0, 90.0)
-    gamma_g: Annotated[float, quantity("dimensionless", ge=0)] = 95.0
-    gamma_eps: Annotated[tuple[float, ...], quantity_vec("dimensionless", 3, ge=0)] = (0.12, 0.12, 0.12)
-    eta_f: Annotated[tuple[float, ...], quantity_vec("dimensionless", 3, ge=0)] = (90.0, 85.0, 90.0)
-    eta_g: Annotated[float, quantity("dimensionless", ge=0)] = 90.0
-    eps_f: Annotated[tuple[float, ...], quantity_vec("dimensionless", 3, gt=0)] = (0.12, 0.12, 0.12)
-    eps_g: Annotated[float, quantity("dimensionless", gt=0)] = 0.1
+    beta: Annotated[tuple[float, ...], quantity_vec("dimensionless", 3, ge=0), Tunable(0.01, 100.0)] = (
+        1.0,
+        1.0,
+        1.0,
+    )
+    alpha_F: Annotated[tuple[float, ...], quantity_vec("per_second", 3, gt=0), Tunable(0.5, 500.0)] = (
+        12.0,
+        10.0,
+        12.0,
+    )
+    gamma_f: Annotated[tuple[float, ...], quantity_vec("dimensionless", 3, ge=0), Tunable(1.0, 1e4)] = (
+        100.0,
+        100.0,
+        90.0,
+    )
+    gamma_g: Annotated[float, quantity("dimensionless", ge=0), Tunable(1.0, 1e4)] = 95.0
+    gamma_eps: Annotated[tuple[float, ...], quantity_vec("dimensionless", 3, ge=0), Tunable(1e-3, 10.0)] = (
+        0.12,
+        0.12,
+        0.12,
+    )
+    eta_f: Annotated[tuple[float, ...], quantity_vec("dimensionless", 3, ge=0), Tunable(1.0, 1e4)] = (
+        90.0,
+        85.0,
+        90.0,
+    )
+    eta_g: Annotated[float, quantity("dimensionless", ge=0), Tunable(1.0, 1e4)] = 90.0
+    eps_f: Annotated[tuple[float, ...], quantity_vec("dimensionless", 3, gt=0), Tunable(1e-3, 10.0)] = (
+        0.12,
+        0.12,
+        0.12,
+    )
+    eps_g: Annotated[float, quantity("dimensionless", gt=0), Tunable(1e-3, 10.0)] = 0.1
     Rx: Annotated[float, quantity("angle", gt=0)]
     R0: Annotated[float, quantity("angle", ge=0)]
     region_variable: Literal["error", "attitude"] = "error"
@@ -282,7 +317,25 @@ def fuzzy_sets_of(c: CafhcSection, initial_attitude=(0.0, 0.0, 0.0)) -> FuzzySet
     return FuzzySets(centres=base.centres + jnp.asarray(centre)[:, None], widths=base.widths)
 
 
+def _traced(*values) -> bool:
+    import jax
+
+    return any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree_util.tree_leaves(values))
+
+
 def gains_of(c: CafhcSection) -> AdaptiveGains:
+    """The adaptive laws' gains, and ``P B`` of eq. (26) per channel. Traced in a tuned
+    ``k1``, ``k2``, ``rho`` or ``Q_diagonal`` (rlvsim.control.tunable), ``P B`` is the
+    Lyapunov form's closed form (``lyapunov_PB``), which needs ``r = 2 rho^2`` (``r`` not
+    given: the paper's choice); on the host it is SciPy's solution of each branch."""
+    v = lambda t: jnp.asarray(t, dtype=float)  # noqa: E731
+    if _traced(c.k1, c.k2, c.rho, c.Q_diagonal, c.r):
+        if c.r is not None:
+            raise InputError(
+                "cafhc.r: tuning k1, k2, rho or Q_diagonal needs r left out (r = 2 rho^2, the Lyapunov "
+                "form of eq. 26); allowed: a section without r, or tune only the adaptive gains"
+            )
+        return _gains(c, lyapunov_PB(v(c.k1), v(c.k2), v(c.Q_diagonal)), 2.0 * v(c.rho) ** 2)
     r = c.r if c.r is not None else tuple(2 * rho**2 for rho in c.rho)
     PB = []
     for i in range(3):
@@ -292,12 +345,16 @@ def gains_of(c: CafhcSection) -> AdaptiveGains:
         except ValueError as exc:  # the schema solved it already; kept for sections built in code
             raise InputError(f"cafhc.rho, cafhc.r: channel {i}: {exc}") from None
         PB.append((sol.P @ B)[:, 0])
+    return _gains(c, jnp.asarray(np.array(PB)), v(r))
+
+
+def _gains(c: CafhcSection, PB, r) -> AdaptiveGains:
     v = lambda t: jnp.asarray(t, dtype=float)  # noqa: E731
     return AdaptiveGains(
         k1=v(c.k1),
         k2=v(c.k2),
-        PB=jnp.asarray(np.array(PB)),
-        r=v(r),
+        PB=PB,
+        r=r,
         beta=v(c.beta),
         alpha_F=v(c.alpha_F),
         gamma_f=v(c.gamma_f),

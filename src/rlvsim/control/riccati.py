@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-__all__ = ["error_dynamics", "RiccatiSolution", "solve_tracking_riccati", "riccati_residual"]
+__all__ = ["error_dynamics", "RiccatiSolution", "solve_tracking_riccati", "riccati_residual", "lyapunov_PB"]
 
 
 def error_dynamics(k1: float, k2: float) -> tuple[np.ndarray, np.ndarray]:
@@ -172,3 +172,19 @@ def solve_tracking_riccati(A, B, Q, rho: float, r: float) -> RiccatiSolution:
     if residual > 1e-8 * terms:
         raise ValueError(f"solve_tracking_riccati: residual {residual:g} too large for rho = {rho:g}, r = {r:g}")
     return RiccatiSolution(P=P, residual=residual, kind=kind, eigenvalues=eig, coefficient=float(c))
+
+
+def lyapunov_PB(k1, k2, q):
+    """``P B`` (..., 2) of the Lyapunov form of eq. (26), ``A^T P + P A = -Q`` with
+    ``A = [[0, 1], [-k2, -k1]]``, ``B = [0, 1]^T`` and ``Q = diag(q)``, in closed form and
+    in JAX (traceable: a tuned ``k1``, ``k2`` or ``Q``; rlvsim.control.tunable). Written out,
+    ``(1,1)``: ``-2 k2 p12 = -q1``; ``(2,2)``: ``2 (p12 - k1 p22) = -q2``; ``(1,2)``:
+    ``p11 = k2 p22 + k1 p12``, so ``P B = (p12, p22) = (q1 / (2 k2), (p12 + q2 / 2) / k1)``.
+    ``k1``, ``k2`` broadcast over the channels; tests check it against SciPy's
+    ``solve_continuous_lyapunov`` (``solve_tracking_riccati``)."""
+    import jax.numpy as jnp
+
+    k1, k2, q = jnp.asarray(k1, dtype=float), jnp.asarray(k2, dtype=float), jnp.asarray(q, dtype=float)
+    p12 = q[0] / (2.0 * k2)
+    p22 = (p12 + 0.5 * q[1]) / k1
+    return jnp.stack([p12, p22], axis=-1)

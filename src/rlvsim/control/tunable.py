@@ -111,6 +111,22 @@ def tunable_fields(section_cls: Any) -> list[TunableField]:
     return out
 
 
+def controller_tunables(cls: Any) -> list[TunableField]:
+    """The tunable fields of controller class ``cls``: its section's (``cls.Parameters``),
+    restricted to ``cls.tunable`` (names) where the class declares it, as a law that
+    shares another's section does (AFHC's is CAFHC's)."""
+    model = getattr(cls, "Parameters", None)
+    fields = tunable_fields(model) if model is not None else []
+    only = getattr(cls, "tunable", None)
+    if only is None:
+        return fields
+    known = {f.name: f for f in fields}
+    missing = [n for n in only if n not in known]
+    if missing:
+        raise TypeError(f"{cls.__name__}.tunable: {missing} are not Tunable fields of {model.__name__}")
+    return [known[n] for n in only]
+
+
 def quantity_dimensions(section_cls: Any) -> dict[str, tuple[str, int | None]]:
     """Every quantity field of a section: name -> (dimension, vector length or None)."""
     out = {}

@@ -28,7 +28,7 @@ import numpy as np
 
 from rlvsim._pytree import replace
 from rlvsim.config import InputError
-from rlvsim.control.tunable import TunableField, tunable_fields, with_values
+from rlvsim.control.tunable import TunableField, controller_tunables, with_values
 from rlvsim.scenario import Scenario, load_scenario
 from rlvsim.sim.closed_loop import ClosedLoop, run
 from rlvsim.tune.costs import CostWeights, Window, run_terms, weighted
@@ -79,8 +79,7 @@ class TuningProblem:
             raise InputError("tune: no scenario given; allowed: one or more shipped names or TOML paths")
         self.cls: Any = cast(Any, resolve(controller))
         self.name = getattr(self.cls, "name", None) or self.cls.__name__
-        model = getattr(self.cls, "Parameters", None)
-        fields = tunable_fields(model) if model is not None else []
+        fields = controller_tunables(self.cls)
         if not fields:
             raise InputError(f"tune: controller {self.name!r} has no tunable parameters (rlvsim.control.tunable)")
         if params is not None:
