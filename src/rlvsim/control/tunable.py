@@ -123,7 +123,8 @@ def controller_tunables(cls: Any) -> list[TunableField]:
     known = {f.name: f for f in fields}
     missing = [n for n in only if n not in known]
     if missing:
-        raise TypeError(f"{cls.__name__}.tunable: {missing} are not Tunable fields of {model.__name__}")
+        section = getattr(model, "__name__", "its section")
+        raise TypeError(f"{cls.__name__}.tunable: {missing} are not Tunable fields of {section}")
     return [known[n] for n in only]
 
 
