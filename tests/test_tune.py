@@ -12,14 +12,21 @@ import pytest
 import rlvsim
 from rlvsim.analysis import standard_metrics as sm
 from rlvsim.control.registry import resolve
-from rlvsim.control.tunable import Tunable, controller_tunables, section_table, tunable_fields, with_values
+from rlvsim.control.tunable import (
+    Tunable,
+    build_traced,
+    controller_tunables,
+    section_table,
+    tunable_fields,
+    with_values,
+)
 from rlvsim.scenario import load_scenario
 from rlvsim.sim.closed_loop import run
 from rlvsim.sim.prepare import controller_section, design_context, prepare
 from rlvsim.tune import costs
 from rlvsim.tune.problem import TuningProblem, record_times
 
-TUNABLE = ("cafhc", "afhc", "pid", "ndi", "smc", "backstepping")
+TUNABLE = ("cafhc", "afhc", "pid", "ndi", "smc", "backstepping", "lqr")
 
 
 # --------------------------------------------------------------------------- coordinates
@@ -170,7 +177,31 @@ def test_tuning_cafhcs_riccati_gains_needs_the_papers_r():
         jax.jit(lambda k1: gains_of(with_values(given_r, {"k1": k1})).PB)(jnp.asarray(section.k1))
 
 
-@pytest.mark.parametrize("name", ["pid", "ndi", "cafhc"])
+def test_the_differentiable_care_is_python_controls_lqr_and_its_derivative_the_difference():
+    """``riccati.care``: the value against python-control's ``lqr`` on a random 6-state,
+    3-input system of the LQR's structure; the derivative of the gain's norm along a
+    scaling of the weights (reverse mode, through the implicit Lyapunov rule) against a
+    central difference."""
+    import control
+
+    from rlvsim.control.riccati import care
+
+    rng = np.random.default_rng(1)
+    A = np.block([[np.zeros((3, 3)), np.eye(3)], [rng.normal(size=(3, 3)), rng.normal(size=(3, 3))]])
+    B = np.vstack([np.zeros((3, 3)), rng.normal(size=(3, 3))])
+    Q, R = np.diag(rng.uniform(1, 5, 6)), np.diag(rng.uniform(1, 3, 3))
+    K, S, _ = control.lqr(A, B, Q, R)
+    np.testing.assert_allclose(np.asarray(care(A, B, Q, R)), S, rtol=1e-12, atol=1e-12 * np.abs(S).max())
+
+    def gain(s):
+        return jnp.sum(jnp.linalg.solve(R * s, B.T @ care(A, B, Q * s**2, R * s)) ** 2)
+
+    h = 1e-5
+    fd = (gain(1.3 + h) - gain(1.3 - h)) / (2 * h)
+    assert float(jax.jit(jax.grad(gain))(1.3)) == pytest.approx(float(fd), rel=1e-8)
+
+
+@pytest.mark.parametrize("name", ["pid", "ndi", "cafhc", "lqr"])
 def test_a_build_traced_in_the_tuned_values_gives_the_shipped_numbers(name):
     sc = load_scenario("case2").with_duration(0.1)
     cls = resolve(name)
@@ -178,9 +209,10 @@ def test_a_build_traced_in_the_tuned_values_gives_the_shipped_numbers(name):
     ctx = design_context(sc, 1.0 / sc.spec.controller.sample_rate)
     _, eager = cls.build(section, ctx)
     values = {f.name: jnp.asarray(getattr(section, f.name), dtype=float) for f in tunable_fields(cls.Parameters)}
-    traced = jax.jit(lambda v: cls.build(with_values(section, v), ctx)[1])(values)
+    traced = jax.jit(lambda v: build_traced(cls, section, v, ctx))(values)
     # CAFHC's P B: the closed form traced, SciPy's solver on the host (to rounding)
-    rtol = 1e-13 if name == "cafhc" else 1e-15
+    # LQR's K: the CARE by SciPy traced, by python-control (SLICOT) on the host
+    rtol = {"cafhc": 1e-13, "lqr": 1e-10}.get(name, 1e-15)
     for a, b in zip(jax.tree_util.tree_leaves(traced), jax.tree_util.tree_leaves(eager), strict=True):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=rtol, atol=0)
 

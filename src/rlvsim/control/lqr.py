@@ -35,14 +35,17 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Annotated, ClassVar
+from typing import Annotated, Any, ClassVar
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
 from rlvsim._pytree import pytree_dataclass
 from rlvsim.config import Strict, quantity_vec
 from rlvsim.control._baseline import SURFACE, as_array, initial_model, linearise, tracking_errors, trim_deflection
+from rlvsim.control.riccati import care
+from rlvsim.control.tunable import Tunable
 from rlvsim.dynamics.rigid_body import plant_input
 from rlvsim.linalg3 import mv
 
@@ -56,13 +59,21 @@ class LqrSection(Strict):
     ``s^2 + 6.93 s + 16``: 4 rad/s, damping 0.87 (the bandwidth of the other baselines:
     a_max = omega^2 e_max, e'_max = omega e_max with omega = 4 rad/s)."""
 
-    max_error: Annotated[tuple[float, ...], quantity_vec("angle", 3, gt=0)] = (1.0 * _DEG, 1.0 * _DEG, 1.0 * _DEG)
-    max_rate_error: Annotated[tuple[float, ...], quantity_vec("angular_rate", 3, gt=0)] = (
+    max_error: Annotated[tuple[float, ...], quantity_vec("angle", 3, gt=0), Tunable(0.05 * _DEG, 20.0 * _DEG)] = (
+        1.0 * _DEG,
+        1.0 * _DEG,
+        1.0 * _DEG,
+    )
+    max_rate_error: Annotated[
+        tuple[float, ...], quantity_vec("angular_rate", 3, gt=0), Tunable(0.2 * _DEG, 80.0 * _DEG)
+    ] = (
         4.0 * _DEG,
         4.0 * _DEG,
         4.0 * _DEG,
     )
-    max_acceleration: Annotated[tuple[float, ...], quantity_vec("angular_acceleration", 3, gt=0)] = (
+    max_acceleration: Annotated[
+        tuple[float, ...], quantity_vec("angular_acceleration", 3, gt=0), Tunable(0.5 * _DEG, 500.0 * _DEG)
+    ] = (
         16.0 * _DEG,
         16.0 * _DEG,
         16.0 * _DEG,
@@ -92,11 +103,17 @@ class LinearModel:
     x0: np.ndarray
 
 
+def _traced(*values) -> bool:
+    return any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree_util.tree_leaves(values))
+
+
 def weights(c: LqrSection, g0) -> tuple[np.ndarray, np.ndarray]:
-    """Bryson's ``(Q (6, 6), R (3, 3))`` of the section, with ``R = g0^T diag(1/a_max^2) g0``."""
-    Q = np.diag(np.concatenate([1.0 / np.asarray(c.max_error) ** 2, 1.0 / np.asarray(c.max_rate_error) ** 2]))
+    """Bryson's ``(Q (6, 6), R (3, 3))`` of the section, with ``R = g0^T diag(1/a_max^2) g0``
+    (in ``jnp`` where a tuned weight is traced, rlvsim.control.tunable)."""
+    xp: Any = jnp if _traced(c.max_error, c.max_rate_error, c.max_acceleration) else np
+    Q = xp.diag(xp.concatenate([1.0 / xp.asarray(c.max_error) ** 2, 1.0 / xp.asarray(c.max_rate_error) ** 2]))
     g0 = np.asarray(g0, dtype=float)
-    R = g0.T @ np.diag(1.0 / np.asarray(c.max_acceleration) ** 2) @ g0
+    R = g0.T @ xp.diag(1.0 / xp.asarray(c.max_acceleration) ** 2) @ g0
     return Q, 0.5 * (R + R.T)
 
 
@@ -110,9 +127,12 @@ def design(c: LqrSection, ctx) -> LinearModel:
     A = np.block([[np.zeros((3, 3)), np.eye(3)], [A21, A22]])
     B = np.vstack([np.zeros((3, 3)), g0])
     Q, R = weights(c, g0)
-    K, _, _ = control.lqr(A, B, Q, R)
+    if _traced(Q, R):  # tuned weights: the CARE solved so that K is differentiable in them
+        K = jnp.linalg.solve(R, B.T @ care(A, B, Q, R))
+    else:
+        K = np.asarray(control.lqr(A, B, Q, R)[0], dtype=float)
     x0 = np.array([float(meas0.roll), float(meas0.pitch), float(meas0.yaw)])
-    return LinearModel(A=A, B=B, Q=Q, R=R, K=np.asarray(K, dtype=float), u_trim=u_trim, x0=x0)
+    return LinearModel(A=A, B=B, Q=Q, R=R, K=K, u_trim=u_trim, x0=x0)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-__all__ = ["error_dynamics", "RiccatiSolution", "solve_tracking_riccati", "riccati_residual", "lyapunov_PB"]
+__all__ = ["error_dynamics", "RiccatiSolution", "solve_tracking_riccati", "riccati_residual", "lyapunov_PB", "care"]
 
 
 def error_dynamics(k1: float, k2: float) -> tuple[np.ndarray, np.ndarray]:
@@ -188,3 +188,52 @@ def lyapunov_PB(k1, k2, q):
     p12 = q[0] / (2.0 * k2)
     p22 = (p12 + 0.5 * q[1]) / k1
     return jnp.stack([p12, p22], axis=-1)
+
+
+def _care_host(A, B, Q, R):
+    return np.asarray(sla.solve_continuous_are(np.asarray(A), np.asarray(B), np.asarray(Q), np.asarray(R)))
+
+
+def _lyapunov_kron(F, C):
+    """``X`` with ``F^T X + X F = -C`` (n x n), by the Kronecker form ``(I (x) F^T + F^T (x)
+    I) vec X = -vec C`` (JAX; n is 6 here: a 36 x 36 solve)."""
+    import jax.numpy as jnp
+
+    n = F.shape[0]
+    eye = jnp.eye(n)
+    M = jnp.kron(eye, F.T) + jnp.kron(F.T, eye)
+    return jnp.linalg.solve(M, -C.T.reshape(-1)).reshape(n, n).T
+
+
+def care(A, B, Q, R):
+    """The stabilising solution ``P`` of the CARE ``A^T P + P A - P B R^-1 B^T P + Q = 0``,
+    traceable and differentiable (JAX): the value is SciPy's ``solve_continuous_are``
+    (a host callback), the derivative the implicit one. Differentiating the CARE, with the
+    closed loop ``F = A - B K`` and ``K = R^-1 B^T P``,
+
+        F^T dP + dP F = -( dQ + dA^T P + P dA - P dB K - K^T dB^T P + K^T dR K ),
+
+    a Lyapunov equation in ``dP`` (``F`` is Hurwitz at the stabilising solution), solved in
+    its Kronecker form. It is linear in the tangents, so JAX transposes it for reverse
+    mode. tests/test_tune.py checks the value against python-control's ``lqr`` and the
+    derivative against central differences."""
+    import jax
+    import jax.numpy as jnp
+
+    @jax.custom_jvp
+    def solve(A, B, Q, R):
+        shape = jax.ShapeDtypeStruct(A.shape, A.dtype)
+        return jax.pure_callback(_care_host, shape, A, B, Q, R, vmap_method="sequential")
+
+    @solve.defjvp
+    def _jvp(primals, tangents):
+        A, B, Q, R = primals
+        dA, dB, dQ, dR = tangents
+        P = solve(A, B, Q, R)
+        K = jnp.linalg.solve(R, B.T @ P)
+        F = A - B @ K
+        C = dQ + dA.T @ P + P @ dA - P @ dB @ K - K.T @ dB.T @ P + K.T @ dR @ K
+        return P, _lyapunov_kron(F, C)
+
+    f = lambda x: jnp.asarray(x, dtype=float)  # noqa: E731
+    return solve(f(A), f(B), f(Q), f(R))

@@ -144,6 +144,15 @@ def with_values(section: Any, values: Mapping[str, Any]) -> Any:
     return section.model_copy(update=dict(values))
 
 
+def build_traced(cls: Any, section: Any, values: Mapping[str, Any], ctx: Any) -> Any:
+    """The controller's numbers from ``cls.build`` with the fields ``values`` names set to
+    ``values`` (tracers: a tuned field). What does not depend on them (the model at the
+    start, a linearisation) is evaluated on the spot (``jax.ensure_compile_time_eval``),
+    not staged into the traced program."""
+    with jax.ensure_compile_time_eval():
+        return cls.build(with_values(section, values), ctx)[1]
+
+
 def si_unit(dimension: str) -> str:
     """The unit of ``dimension`` whose factor is 1 (SI)."""
     from rlvsim.units import UNITS

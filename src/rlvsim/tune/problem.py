@@ -28,7 +28,7 @@ import numpy as np
 
 from rlvsim._pytree import replace
 from rlvsim.config import InputError
-from rlvsim.control.tunable import TunableField, controller_tunables, with_values
+from rlvsim.control.tunable import TunableField, build_traced, controller_tunables
 from rlvsim.scenario import Scenario, load_scenario
 from rlvsim.sim.closed_loop import ClosedLoop, run
 from rlvsim.tune.costs import CostWeights, Window, run_terms, weighted
@@ -100,9 +100,6 @@ class TuningProblem:
             loop = prepare(scenario, self.cls, parameters, checkpoint=True)
             section = controller_section(scenario, self.cls, parameters)
             ctx = design_context(scenario, 1.0 / scenario.spec.controller.sample_rate)
-            # the host-side design work (the model at the start, a trim) is done here, once,
-            # and cached in the context: a build traced in the tuned values reuses it
-            self.cls.build(section, ctx)
             act = loop.plant.vehicle.actuators
             start = metrics_start if metrics_start is not None else float(loop.t0)
             self.cases.append(
@@ -146,7 +143,7 @@ class TuningProblem:
 
     # ------------------------------------------------------------------ the cost
     def _cparams(self, case: _Case, values: Mapping[str, Any]) -> Any:
-        return self.cls.build(with_values(case.section, values), case.ctx)[1]
+        return build_traced(self.cls, case.section, values, case.ctx)
 
     def case_terms(self, z: Any) -> list[dict[str, Any]]:
         """Each scenario's terms (``costs.TERMS``) and its ``status`` and ``t_fail`` at ``z``."""
