@@ -241,3 +241,70 @@ def test_the_gradient_of_a_whole_flight_matches_central_differences(name):
     fd = (cost(z0 + h * direction) - cost(z0 - h * direction)) / (2 * h)
     assert np.isfinite(value) and float(value) == pytest.approx(float(cost(z0)), rel=1e-12)
     assert float(jnp.dot(grad, direction)) == pytest.approx(float(fd), rel=1e-5)
+
+
+# --------------------------------------------------------------------------- dispersed runs
+DISPERSION = [
+    {
+        "target": "vehicle.aero.Cm_alpha",
+        "mode": "relative",
+        "distribution": "uniform",
+        "low": -30.0,
+        "high": 30.0,
+        "unit": "percent",
+    },
+    {
+        "target": "atmosphere.density_scale",
+        "mode": "offset",
+        "distribution": "uniform",
+        "low": -0.1,
+        "high": 0.1,
+        "unit": "1",
+    },
+]
+
+
+@pytest.fixture(scope="module")
+def dispersed():
+    sc = load_scenario("case2_mismatch").with_duration(1.0)
+    return TuningProblem([sc], "pid", metrics_start=0.5, dispersion=DISPERSION, runs=4, reduction="softmax")
+
+
+def test_dispersed_runs_are_the_campaigns_runs_and_held_out_runs_are_others(dispersed):
+    """Run k of a dispersed problem flies campaign run ``first_run + k``: its ISE equals the
+    workbench's ISE of that run flown by the campaign kernel; a problem from run 4 on draws
+    other numbers (held out), the same as the campaign's runs 4-7."""
+    from rlvsim.campaign.draws import draws_si
+    from rlvsim.campaign.kernel import CampaignKernel
+
+    case = dispersed.cases[0]
+    z0 = jnp.asarray(dispersed.initial())
+    ise_runs = np.asarray(dispersed.case_terms(z0)[0]["ise"])
+    kernel = CampaignKernel(case.campaign, "pid")
+    out = kernel(case.draws, case.run_indices)
+    t = out["t"]
+    for k in range(4):
+        e = np.degrees(out["error"][k])
+        expected = sum(sm.ise(t, e[:, j], 0.5) for j in range(3))
+        assert ise_runs[k] == pytest.approx(expected, rel=1e-9), k
+    assert len(set(np.round(ise_runs, 12))) == 4  # the draws act
+    held = TuningProblem(
+        [load_scenario("case2_mismatch").with_duration(1.0)], "pid", dispersion=DISPERSION, runs=4, first_run=4
+    )
+    np.testing.assert_array_equal(held.cases[0].draws, draws_si(case.campaign, np.arange(4, 8)))
+    assert not np.any(np.isin(held.cases[0].draws, case.draws))
+
+
+def test_the_soft_maximum_over_runs_lies_between_the_mean_and_the_worst_and_its_gradient_is_exact(dispersed):
+    z0 = jnp.asarray(dispersed.initial())
+    c = np.asarray(dispersed.run_costs(z0)[0])
+    soft = float(dispersed.cost(z0))
+    assert c.mean() < soft < c.max()
+    value, grad = jax.jit(jax.value_and_grad(dispersed.cost))(z0)
+    d = np.random.default_rng(3).standard_normal(z0.size)
+    d /= np.linalg.norm(d)
+    cost = jax.jit(dispersed.cost)
+    h = 1e-4
+    fd = (cost(z0 + h * d) - cost(z0 - h * d)) / (2 * h)
+    assert float(value) == pytest.approx(soft, rel=1e-12)
+    assert float(jnp.dot(grad, d)) == pytest.approx(float(fd), rel=1e-6)

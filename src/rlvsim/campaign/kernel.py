@@ -146,6 +146,20 @@ def _disperses_initial(campaign: Campaign) -> bool:
     return any(d.spec is not None and d.spec.target.split(".")[0] == "initial" for d in campaign.draws)
 
 
+def run_loop_of(campaign: Campaign, base_loop, base: RunInputs, values, run_index, own_start: bool):
+    """The loop that run ``run_index`` of the campaign flies: ``base_loop`` with the run's
+    draws ``values`` (SI) applied to the plant (and to the start where ``own_start`` is
+    False: a dispersed initial condition), its components' random numbers its own; and the
+    values applied. Traceable (the kernel and gain tuning ``vmap`` it)."""
+    r, applied = apply_draws(campaign, base, values)
+    p = r.plant
+    x0 = base_loop.x0 if own_start else state_of(p.earth, p.wind, r.initial)
+    loop = replace(base_loop, plant=p, x0=x0)
+    if loop.realism is not None:  # each run its own random numbers
+        loop = replace(loop, realism_params=replace(loop.realism_params, seed=loop.realism_params.seed + run_index))
+    return loop, applied
+
+
 class CampaignKernel:
     """One controller's compiled batch function for a campaign."""
 
@@ -181,12 +195,7 @@ class CampaignKernel:
         self._reduce_fn = jax.jit(self._reduce)
 
     def _one(self, base_loop, base, values, run_index):
-        r, applied = apply_draws(self.campaign, base, values)
-        p = r.plant
-        x0 = base_loop.x0 if self.own_start else state_of(p.earth, p.wind, r.initial)
-        loop = replace(base_loop, plant=p, x0=x0)
-        if loop.realism is not None:  # each run its own random numbers
-            loop = replace(loop, realism_params=replace(loop.realism_params, seed=loop.realism_params.seed + run_index))
+        loop, applied = run_loop_of(self.campaign, base_loop, base, values, run_index, self.own_start)
         # all the records are outputs, as in ``rlvsim.simulate``'s program: the compiled loop is
         # then the same (XLA compiles what a program returns), and so are its bits
         return {"records": run(loop), "applied": applied}

@@ -9,6 +9,15 @@ traced in those values gives its numbers, each scenario's loop flies with them, 
 run's terms (``rlvsim.tune.costs``) are weighed and summed over the scenarios. ``jax.grad``
 of it is the adjoint of the whole flight.
 
+With ``dispersion`` (a campaign's ``[[dispersion]]`` and ``[[fault]]`` tables, or a
+campaign file whose tables are taken), each scenario is flown ``runs`` times, run ``k``
+with campaign run ``first_run + k``'s draws (``rlvsim.campaign.draws``: a function of the
+seed and the run index alone, so runs ``first_run + runs`` onwards are held out from
+tuning) under ``vmap``, and the runs' costs are reduced to one: ``mean`` (the expected
+cost), or ``softmax``, ``T log(mean(exp(c / T)))`` with ``T = temperature`` times the
+runs' mean cost (so that the reduction does not depend on the cost's scale), which leans
+towards the worst run as ``temperature`` falls and tends to the mean as it grows.
+
 A run that fails (its status not 0: it left the envelope, diverged, hit the ground) adds
 ``failure_penalty`` times the part of the metrics window it did not fly; that term has no
 gradient (the failure time moves in jumps of the output interval), so it steers the
@@ -37,6 +46,9 @@ from rlvsim.tune.costs import CostWeights, Window, run_terms, weighted
 FAILURE_PENALTY = 1e4
 
 
+REDUCTIONS = ("mean", "softmax")
+
+
 @dataclasses.dataclass(frozen=True)
 class _Case:
     scenario: Scenario
@@ -46,6 +58,23 @@ class _Case:
     window: Window
     limit: np.ndarray
     rate_limit: np.ndarray
+    #: dispersed runs: the campaign, the runs' draws (SI) and indices, the base inputs
+    campaign: Any = None
+    draws: Any = None
+    run_indices: Any = None
+    base: Any = None
+    own_start: bool = True
+
+
+def _dispersion_tables(dispersion: Any) -> dict[str, Any]:
+    from rlvsim.config import load_toml
+
+    if isinstance(dispersion, (str, Path)):
+        data = load_toml(dispersion)
+        return {k: data[k] for k in ("dispersion", "fault") if k in data}
+    if isinstance(dispersion, Mapping):
+        return {k: list(v) for k, v in dispersion.items() if k in ("dispersion", "fault")}
+    return {"dispersion": list(dispersion)}
 
 
 def record_times(loop: ClosedLoop) -> np.ndarray:
@@ -71,12 +100,19 @@ class TuningProblem:
         weights: Mapping[str, float] | CostWeights | None = None,
         metrics_start: float | None = None,
         failure_penalty: float = FAILURE_PENALTY,
+        dispersion: Any = None,
+        runs: int = 1,
+        first_run: int = 0,
+        seed: int = 0,
+        reduction: str = "mean",
+        temperature: float = 0.5,
     ) -> None:
         from rlvsim.control.registry import resolve
         from rlvsim.sim.prepare import controller_section, design_context, prepare
 
         if not scenarios:
             raise InputError("tune: no scenario given; allowed: one or more shipped names or TOML paths")
+        self.spec = controller
         self.cls: Any = cast(Any, resolve(controller))
         self.name = getattr(self.cls, "name", None) or self.cls.__name__
         fields = controller_tunables(self.cls)
@@ -92,11 +128,22 @@ class TuningProblem:
                 )
             fields = [known[p] for p in params]
         self.fields: list[TunableField] = fields
+        if reduction not in REDUCTIONS:
+            raise InputError(f"tune: reduction {reduction!r}; allowed: {', '.join(REDUCTIONS)}")
+        if not (isinstance(runs, int) and runs >= 1):
+            raise InputError(f"tune: runs {runs!r}; allowed: a whole number >= 1")
+        if not temperature > 0:
+            raise InputError(f"tune: temperature {temperature!r}; allowed: a number > 0")
+        self.reduction, self.temperature = reduction, float(temperature)
+        self.runs, self.first_run, self.seed = runs, int(first_run), int(seed)
+        tables = _dispersion_tables(dispersion) if dispersion is not None else None
         self.weights = weights if isinstance(weights, CostWeights) else CostWeights.of(weights)
         self.failure_penalty = float(failure_penalty)
         self.cases: list[_Case] = []
         for sc in scenarios:
             scenario = sc if isinstance(sc, Scenario) else load_scenario(sc)
+            dispersed = self._dispersed(scenario, tables) if tables is not None else {}
+            scenario = dispersed.get("scenario", scenario)
             loop = prepare(scenario, self.cls, parameters, checkpoint=True)
             section = controller_section(scenario, self.cls, parameters)
             ctx = design_context(scenario, 1.0 / scenario.spec.controller.sample_rate)
@@ -111,9 +158,55 @@ class TuningProblem:
                     window=Window.of(record_times(loop), start),
                     limit=np.asarray(act.position_limit, dtype=float),
                     rate_limit=np.asarray(act.rate_limit, dtype=float),
+                    **self._runs_of(dispersed, loop),
                 )
             )
         self.sizes = [f.size or 1 for f in self.fields]
+
+    def _dispersed(self, scenario: Scenario, tables: dict[str, Any]) -> dict[str, Any]:
+        """The campaign of ``scenario`` with the dispersion's tables, and its runs' draws."""
+        from rlvsim.campaign.draws import draws_si
+        from rlvsim.campaign.spec import campaign_from_dict
+
+        sim = scenario.spec.simulation
+        data = {
+            "campaign": {
+                "name": f"tune-{scenario.name}",
+                "scenario": str(Path(scenario.source).resolve()),
+                # checked by the campaign as one it would fly; tuning flies its own loop
+                "controllers": [self.spec if isinstance(self.spec, str) else "none"],
+                "runs": self.first_run + self.runs,
+                "seed": self.seed,
+                "duration": {"value": float(sim.duration), "unit": "s"},
+            },
+            # the campaign's own metrics are not used (the cost has its window)
+            "output": {"metrics_start": {"value": 0.0, "unit": "s"}},
+            **tables,
+        }
+        campaign = campaign_from_dict(data, source=f"tune: dispersion of {scenario.name}")
+        indices = np.arange(self.first_run, self.first_run + self.runs)
+        return {
+            "scenario": campaign.scenario,
+            "campaign": campaign,
+            "draws": draws_si(campaign, indices),
+            "run_indices": indices,
+        }
+
+    @staticmethod
+    def _runs_of(dispersed: dict[str, Any], loop: ClosedLoop) -> dict[str, Any]:
+        """The dispersed runs' fields of a case (none without a dispersion)."""
+        if not dispersed:
+            return {}
+        from rlvsim.campaign.kernel import _disperses_initial, _needs_perturbation, base_inputs
+
+        campaign = dispersed["campaign"]
+        return {
+            "campaign": campaign,
+            "draws": dispersed["draws"],
+            "run_indices": dispersed["run_indices"],
+            "base": base_inputs(campaign.scenario, with_perturbation=_needs_perturbation(campaign), plant=loop.plant),
+            "own_start": not _disperses_initial(campaign),
+        }
 
     # ------------------------------------------------------------------ coordinates
     def initial(self) -> np.ndarray:
@@ -145,24 +238,57 @@ class TuningProblem:
     def _cparams(self, case: _Case, values: Mapping[str, Any]) -> Any:
         return build_traced(self.cls, case.section, values, case.ctx)
 
+    def _terms(self, case: _Case, loop: ClosedLoop) -> dict[str, Any]:
+        rec = run(loop)
+        terms = run_terms(
+            case.window, rec.info["error"], rec.plant_input.deflection_command, case.limit, case.rate_limit
+        )
+        return {**terms, "status": rec.status, "t_fail": rec.t_fail}
+
     def case_terms(self, z: Any) -> list[dict[str, Any]]:
-        """Each scenario's terms (``costs.TERMS``) and its ``status`` and ``t_fail`` at ``z``."""
+        """Each scenario's terms (``costs.TERMS``), ``status`` and ``t_fail`` at ``z``: scalars,
+        or one per run (``runs``) with a dispersion."""
+        from rlvsim.campaign.kernel import run_loop_of
+
         values = self.values(z)
         out = []
         for case in self.cases:
-            rec = run(replace(case.loop, cparams=self._cparams(case, values)))
-            terms = run_terms(
-                case.window, rec.info["error"], rec.plant_input.deflection_command, case.limit, case.rate_limit
-            )
-            out.append({**terms, "status": rec.status, "t_fail": rec.t_fail})
+            loop = replace(case.loop, cparams=self._cparams(case, values))
+            if case.campaign is None:
+                out.append(self._terms(case, loop))
+                continue
+
+            def one(draw: Any, index: Any, case: _Case = case, loop: ClosedLoop = loop) -> dict[str, Any]:
+                flown, _ = run_loop_of(case.campaign, loop, case.base, draw, index, case.own_start)
+                return self._terms(case, flown)
+
+            out.append(jax.vmap(one)(jnp.asarray(case.draws), jnp.asarray(case.run_indices)))
         return out
 
-    def cost(self, z: Any) -> Any:
-        """The weighted cost at ``z``, summed over the scenarios (differentiable)."""
-        total: Any = 0.0
+    def run_costs(self, z: Any) -> list[Any]:
+        """Each scenario's run costs at ``z`` (a scalar, or one per run), failure penalty
+        included."""
+        out = []
         for case, terms in zip(self.cases, self.case_terms(z), strict=True):
             win = case.window
             lost = jnp.clip((win.b - jax.lax.stop_gradient(terms["t_fail"])) / (win.b - win.a), 0.0, 1.0)
             failed = jnp.where(terms["status"] != 0, self.failure_penalty * lost, 0.0)
-            total = total + weighted(terms, self.weights) + failed
+            out.append(weighted(terms, self.weights) + failed)
+        return out
+
+    def reduce(self, costs_of_runs: Any) -> Any:
+        """The runs' costs reduced to one (``reduction``)."""
+        c = jnp.atleast_1d(costs_of_runs)
+        if self.reduction == "mean":
+            return jnp.mean(c)
+        T = self.temperature * jnp.maximum(jnp.mean(c), 1e-300)
+        m = jax.lax.stop_gradient(jnp.max(c))  # the value does not depend on m: a shift for range
+        return m + T * jnp.log(jnp.mean(jnp.exp((c - m) / T)))
+
+    def cost(self, z: Any) -> Any:
+        """The cost at ``z``: each scenario's runs reduced, summed over the scenarios
+        (differentiable)."""
+        total: Any = 0.0
+        for c in self.run_costs(z):
+            total = total + self.reduce(c)
         return total
