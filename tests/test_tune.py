@@ -308,3 +308,45 @@ def test_the_soft_maximum_over_runs_lies_between_the_mean_and_the_worst_and_its_
     fd = (cost(z0 + h * d) - cost(z0 - h * d)) / (2 * h)
     assert float(value) == pytest.approx(soft, rel=1e-12)
     assert float(jnp.dot(grad, d)) == pytest.approx(float(fd), rel=1e-6)
+
+
+# --------------------------------------------------------------------------- the methods
+@pytest.fixture(scope="module")
+def small():
+    """A 0.2-s case2_mismatch PID problem: the methods' test bench (compiled once)."""
+    return TuningProblem([load_scenario("case2_mismatch").with_duration(0.2)], "pid")
+
+
+@pytest.mark.parametrize("method", ["adam", "lbfgs", "slsqp", "nelder-mead"])
+def test_every_method_keeps_to_its_budget_and_never_loses_its_best(small, method):
+    from rlvsim.tune.methods import GRADIENT_METHODS, minimise
+
+    state = minimise(small, method, 8)
+    h = state.history
+    assert 1 <= len(h) <= 8 and (len(h) == 8 or state.done)
+    best = [r["best_cost"] for r in h]
+    assert best == sorted(best, reverse=True) and state.best_cost == best[-1] <= h[0]["cost"]
+    assert state.best_cost == pytest.approx(float(small.compiled[0](jnp.asarray(state.best_z))), rel=1e-12)
+    gradients = sum(r["gradient"] for r in h)
+    assert gradients == (len(h) if method == "adam" else gradients) and (gradients > 0) == (method in GRADIENT_METHODS)
+    assert all(b["wall_s"] >= a["wall_s"] for a, b in zip(h, h[1:], strict=False))
+
+
+def test_a_method_resumed_from_its_saved_state_goes_on_as_if_never_stopped(small, tmp_path):
+    """Adam stopped after 3 simulations, its state saved and loaded (as after a kill), and
+    run on to 6, gives the costs of an uninterrupted run of 6."""
+    from rlvsim.tune.methods import State, minimise
+
+    whole = minimise(small, "adam", 6)
+    part = minimise(small, "adam", 3)
+    part.save(tmp_path / "state.json")
+    resumed = minimise(small, "adam", 6, state=State.load(tmp_path / "state.json"))
+    assert [r["cost"] for r in resumed.history] == [r["cost"] for r in whole.history]
+    assert resumed.best_z == whole.best_z
+
+
+def test_an_unknown_method_is_refused_with_the_allowed_ones(small):
+    from rlvsim.tune.methods import minimise
+
+    with pytest.raises(ValueError, match="allowed: adam, lbfgs, slsqp, nelder-mead"):
+        minimise(small, "bfgs", 3)

@@ -27,6 +27,7 @@ derivative-free methods and rejects a step of the gradient methods, not the grad
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, cast
@@ -284,6 +285,11 @@ class TuningProblem:
         T = self.temperature * jnp.maximum(jnp.mean(c), 1e-300)
         m = jax.lax.stop_gradient(jnp.max(c))  # the value does not depend on m: a shift for range
         return m + T * jnp.log(jnp.mean(jnp.exp((c - m) / T)))
+
+    @functools.cached_property
+    def compiled(self) -> tuple[Any, Any]:
+        """``(jit(cost), jit(value_and_grad(cost)))``, shared by every method run on the problem."""
+        return jax.jit(self.cost), jax.jit(jax.value_and_grad(self.cost))
 
     def cost(self, z: Any) -> Any:
         """The cost at ``z``: each scenario's runs reduced, summed over the scenarios
