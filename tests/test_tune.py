@@ -350,3 +350,97 @@ def test_an_unknown_method_is_refused_with_the_allowed_ones(small):
 
     with pytest.raises(ValueError, match="allowed: adam, lbfgs, slsqp, nelder-mead"):
         minimise(small, "bfgs", 3)
+
+
+# --------------------------------------------------------------------------- rlvsim tune
+def _short_scenario(tmp_path, seconds: float = 0.5):
+    """case2_mismatch cut to ``seconds``, as a file (the command takes paths)."""
+    import sys as _sys
+
+    from rlvsim.config import load_toml
+    from rlvsim.scenario import resolve_scenario_path
+
+    _sys.path.insert(0, str(pathlib_root()))
+    from tests.toml_writer import dumps
+
+    src = resolve_scenario_path("case2_mismatch")
+    data = load_toml(src)
+    data["simulation"]["duration"] = {"value": seconds, "unit": "s"}
+    vehicle = data["scenario"]["vehicle"]
+    if vehicle.endswith(".toml"):
+        data["scenario"]["vehicle"] = str((src.parent / vehicle).resolve())
+    path = tmp_path / "short.toml"
+    path.write_text(dumps(data))
+    return path
+
+
+def pathlib_root():
+    import pathlib
+
+    return pathlib.Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.slow
+def test_rlvsim_tune_writes_the_tuned_section_that_compare_reproduces_and_resumes(tmp_path, wide_console):
+    """The command on a 0.5-s case2_mismatch (PID, 2 tuning runs, 2 held-out runs, a budget of
+    3 simulations per method) writes every file; the tuned section, given to ``rlvsim
+    compare``, reproduces the command's nominal metrics; the same command again resumes:
+    every method is at its budget, nothing is flown again, the section is the same."""
+    import pandas as pd
+    from typer.testing import CliRunner
+
+    from rlvsim.cli import app
+
+    sc = _short_scenario(tmp_path)
+    out = tmp_path / "tuned"
+    args = ["tune", str(sc), "-c", "pid", "--runs", "2", "--heldout", "2", "--iterations", "3"]
+    args += ["--t-start", "0.2", "--out", str(out)]
+    first = CliRunner().invoke(app, args)
+    assert first.exit_code == 0, first.output
+    for f in (
+        "pid.toml",
+        "convergence.csv",
+        "convergence.png",
+        "heldout.csv",
+        "heldout.md",
+        "nominal.csv",
+        "tune.json",
+    ):
+        assert (out / f).is_file(), f
+    conv = pd.read_csv(out / "convergence.csv")
+    assert set(conv["method"]) == {"adam", "lbfgs", "slsqp", "nelder-mead"}
+    assert conv.groupby("method")["simulation"].max().max() <= 3
+    held = pd.read_csv(out / "heldout.csv")
+    assert set(held["run"]) == {2, 3} and set(held["gains"]) == {"shipped", "tuned"}  # runs tuning never saw
+    section_text = (out / "pid.toml").read_text()
+    assert "rlvsim tune" in section_text and 'unit = "rad/s"' in section_text
+    cmp_out = tmp_path / "cmp"
+    again = CliRunner().invoke(
+        app,
+        [
+            "compare",
+            str(sc),
+            "--controllers",
+            "pid",
+            "--controller-params",
+            f"pid={out / 'pid.toml'}",
+            "--t-start",
+            "0.2",
+            "--out",
+            str(cmp_out),
+        ],
+    )
+    assert again.exit_code == 0, again.output
+    from rlvsim.analysis.compare import read_metrics
+
+    nominal, compared = read_metrics(out / "nominal.csv"), read_metrics(cmp_out / "metrics.csv")
+    for col in ("ise", "iae", "max_abs_error", "total_variation"):
+        np.testing.assert_allclose(compared[col], nominal[col], rtol=1e-12, err_msg=col)
+    resumed = CliRunner().invoke(app, args)
+    assert resumed.exit_code == 0, resumed.output
+    assert pd.read_csv(out / "convergence.csv").equals(conv)
+    assert (out / "pid.toml").read_text().splitlines()[2:] == section_text.splitlines()[2:]
+    changed = [*args[:9], "4", *args[10:]]  # --iterations 4: another configuration in the same folder
+    assert changed[8] == "--iterations"
+    other = CliRunner().invoke(app, changed)
+    assert other.exit_code == 2 and "iterations" in other.output and "another --out" in other.output

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import shlex
+import sys
 from pathlib import Path
 from typing import Literal, NoReturn
 
@@ -401,6 +403,97 @@ def evaluate_cmd(
         table.add_row(*(f"{v:.3g}" if isinstance(v, float) else str(v) for v in r.values))
     console.print(table)
     console.print(f"{ev.runs} runs in {ev.wall_s:.0f} s; wrote {paths['scorecard_md']}, {paths['report']}")
+
+
+@app.command("tune")
+def tune_command(
+    scenarios: list[str] = typer.Argument(..., help="Scenarios to tune on: shipped names or TOML paths."),
+    controller: str = typer.Option(
+        ..., "--controller", "-c", help="The controller: a registered name or path/to/file.py:ClassName."
+    ),
+    params: str | None = typer.Option(
+        None, "--params", help="Comma-separated tunable fields to tune (default: every one; docs/tuning.md)."
+    ),
+    runs: int = typer.Option(4, "--runs", help="Dispersed runs per scenario that tuning flies (campaign runs 0..N-1)."),
+    heldout: int = typer.Option(16, "--heldout", help="Held-out runs per scenario that judge the result (runs N..)."),
+    iterations: int = typer.Option(30, "--iterations", help="Budget of simulations of every method."),
+    method: str = typer.Option(
+        "adam", "--method", help="The method whose result is written: adam, lbfgs, slsqp, nelder-mead."
+    ),
+    references: bool = typer.Option(
+        True, "--references/--no-references", help="Also run the other methods at the same budget, for comparison."
+    ),
+    dispersion: str | None = typer.Option(
+        None,
+        "--dispersion",
+        help="Campaign file or name whose dispersion and fault tables disperse the runs "
+        "(default: the shipped case2_dispersed).",
+    ),
+    t_start: float = typer.Option(2.0, "--t-start", help="Start of the cost's metrics window (s)."),
+    reduction: str = typer.Option("mean", "--reduction", help="The runs' costs reduced by: mean or softmax."),
+    seed: int = typer.Option(20261224, "--seed", help="Seed of the dispersed runs' draws."),
+    out: Path = typer.Option(Path("results/tune"), "--out", "-o", help="Output folder (rerun to resume)."),
+):
+    """Tune a controller's gains by gradient through the closed loop; judge them on held-out runs."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from rlvsim.tune.run import tune
+
+    fields = [p.strip() for p in params.split(",") if p.strip()] if params else None
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total}"),
+        TimeElapsedColumn(),
+        console=console,
+        transient=True,
+    ) as bar:
+        task = bar.add_task("preparing (compiling the flight and its gradient) ...", total=None)
+
+        def progress(label: str, done: int, total: int) -> None:
+            bar.update(task, description=label, completed=done, total=total, refresh=True)
+
+        try:
+            result = tune(
+                scenarios,
+                controller,
+                out,
+                params=fields,
+                method=method,
+                iterations=iterations,
+                runs=runs,
+                heldout=heldout,
+                dispersion=dispersion,
+                seed=seed,
+                metrics_start=t_start,
+                reduction=reduction,
+                references=references,
+                progress=progress,
+                command="rlvsim " + " ".join(shlex.quote(a) for a in sys.argv[1:]),
+            )
+        except InputError as exc:
+            _fail(exc)
+    table = Table(title=f"{result.problem.name}: best cost after {iterations} simulations", title_justify="left")
+    for col in ("method", "simulations", "gradients", "wall (s)", "first cost", "best cost"):
+        table.add_column(col)
+    for m, st in result.states.items():
+        h = st.history
+        table.add_row(
+            m,
+            str(len(h)),
+            str(int(sum(r["gradient"] for r in h))),
+            f"{h[-1]['wall_s']:.1f}" if h else "-",
+            f"{h[0]['cost']:.4g}" if h else "-",
+            f"{st.best_cost:.4g}",
+        )
+    console.print(table)
+    mean = result.heldout.groupby("gains")["cost"].mean()
+    console.print(
+        f"held-out cost (mean of {heldout} runs per scenario): shipped {mean['shipped']:.4g}, tuned {mean['tuned']:.4g}"
+    )
+    console.print(
+        f"wrote {len(result.files)} files in {out}, the tuned section in {out / (result.problem.name + '.toml')}"
+    )
 
 
 @app.command("descent-report")
