@@ -1,0 +1,63 @@
+"""Regression guard for the loop's size: the compiled program of the paper's case with CAFHC
+holds one traced copy of a sample (rolled loops: the size does not grow with the run), so
+its count of StableHLO operations, with every call expanded as XLA inlines it, is the
+per-sample program that XLA compiles and runs.
+A rise of more than 10 % fails; a change that adds operations on purpose raises
+``BASELINE`` with it, and says why in its commit."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from rlvsim._pytree import replace
+from rlvsim.scenario import load_scenario
+from rlvsim.sim.closed_loop import _run_compiled
+from rlvsim.sim.prepare import prepare
+
+#: StableHLO operations, calls expanded, of the whole case-1 CAFHC run and of case 2 with
+#: PID (jax 0.10.2, commit 9d1e23b: the interval and RK4's stages as loops). For scale:
+#: RK4 written out again gives 12,633 and 8,125; commit 90df4c6 gave 20,733 and 13,726.
+BASELINE = {("case1", "cafhc"): 8678, ("case2", "pid"): 4170}
+
+
+def inlined_ops(text: str) -> int:
+    """StableHLO operations of a lowered module's ``main`` with every call expanded (XLA
+    inlines them: a function called four times is compiled four times)."""
+    own: dict[str, int] = {}
+    calls: dict[str, list[str]] = {}
+    name = None
+    for line in text.splitlines():
+        m = re.match(r"\s*func\.func (?:public |private )?@([\w.$-]+)", line)
+        if m:
+            name = m[1]
+            own[name], calls[name] = 0, []
+            continue
+        if name is None:
+            continue
+        own[name] += len(re.findall(r"(?:=|^)\s*stablehlo\.[a-z_]+\b", line))
+        calls[name] += re.findall(r"\bcall @([\w.$-]+)", line)
+    memo: dict[str, int] = {}
+
+    def total(f: str) -> int:
+        if f not in memo:
+            memo[f] = own[f] + sum(total(g) for g in calls[f])
+        return memo[f]
+
+    return total("main")
+
+
+def stablehlo_ops(scenario: str, controller: str, duration: float = 0.1) -> int:
+    loop = replace(prepare(load_scenario(scenario).with_duration(duration), controller), meta=None)
+    return inlined_ops(_run_compiled.lower(loop).as_text())
+
+
+@pytest.mark.parametrize(("scenario", "controller"), list(BASELINE))
+def test_the_loops_program_does_not_grow(scenario, controller):
+    n = stablehlo_ops(scenario, controller)
+    assert n <= 1.10 * BASELINE[scenario, controller], (
+        f"{n} StableHLO operations, baseline {BASELINE[scenario, controller]}"
+    )
+    # and it does not depend on the run's length: the sample is traced once
+    assert abs(stablehlo_ops(scenario, controller, 0.5) - n) <= 0.01 * n
