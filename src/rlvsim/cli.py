@@ -156,19 +156,24 @@ def run_command(
         raise typer.Exit(1)
 
 
-def _with_progress(total: int, work):
-    """Run ``work(step)`` under a progress bar of ``total`` steps; ``work`` calls
-    ``step(label)`` as it starts each item, and the bar names the item in progress."""
+def _progress_bar():
+    """The commands' progress bar: the item in progress, a bar, done/total, time elapsed."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    with Progress(
+    return Progress(
         TextColumn("{task.description}"),
         BarColumn(),
         TextColumn("{task.completed}/{task.total}"),
         TimeElapsedColumn(),
         console=console,
         transient=True,
-    ) as progress:
+    )
+
+
+def _with_progress(total: int, work):
+    """Run ``work(step)`` under a progress bar of ``total`` steps; ``work`` calls
+    ``step(label)`` as it starts each item, and the bar names the item in progress."""
+    with _progress_bar() as progress:
         task = progress.add_task("simulating", total=total)
         started: list[str] = []
 
@@ -435,19 +440,10 @@ def tune_command(
     out: Path = typer.Option(Path("results/tune"), "--out", "-o", help="Output folder (rerun to resume)."),
 ):
     """Tune a controller's gains by gradient through the closed loop; judge them on held-out runs."""
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
     from rlvsim.tune.run import tune
 
     fields = [p.strip() for p in params.split(",") if p.strip()] if params else None
-    with Progress(
-        TextColumn("{task.description}"),
-        BarColumn(),
-        TextColumn("{task.completed}/{task.total}"),
-        TimeElapsedColumn(),
-        console=console,
-        transient=True,
-    ) as bar:
+    with _progress_bar() as bar:
         task = bar.add_task("preparing (compiling the flight and its gradient) ...", total=None)
 
         def progress(label: str, done: int, total: int) -> None:
