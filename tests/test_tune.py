@@ -217,6 +217,14 @@ def test_a_build_traced_in_the_tuned_values_gives_the_shipped_numbers(name):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=rtol, atol=0)
 
 
+def test_a_start_outside_the_bounds_is_refused_naming_the_field():
+    from rlvsim.config import InputError
+
+    sc = load_scenario("case2").with_duration(0.1)
+    with pytest.raises(InputError, match=r"controllers\.pid\.damping: .* strictly between 0.2 and 3"):
+        TuningProblem([sc], "pid", parameters={"damping": {"value": [0.7, 0.7, 5.0], "unit": "1"}}).initial()
+
+
 def test_an_unknown_tunable_parameter_is_refused_with_the_allowed_ones():
     from rlvsim.config import InputError
 

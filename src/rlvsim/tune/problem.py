@@ -213,7 +213,17 @@ class TuningProblem:
     def initial(self) -> np.ndarray:
         """The coordinates of the first scenario's section (the values tuning starts from)."""
         section = self.cases[0].section
-        return np.concatenate([np.atleast_1d(f.tunable.to_coordinate(getattr(section, f.name))) for f in self.fields])
+        out = []
+        for f in self.fields:
+            try:
+                out.append(np.atleast_1d(f.tunable.to_coordinate(getattr(section, f.name))))
+            except ValueError as exc:
+                t = f.tunable
+                raise InputError(
+                    f"{self.cases[0].scenario.source}: controllers.{self.name}.{f.name}: {exc} (SI); allowed for "
+                    f"tuning: values strictly between {t.lower:g} and {t.upper:g}, or leave it out with --params"
+                ) from None
+        return np.concatenate(out)
 
     def values(self, z: Any) -> dict[str, Any]:
         """The fields' values (SI) of the coordinates ``z``: arrays of their size, or scalars."""
