@@ -234,7 +234,7 @@ def test_an_unknown_tunable_parameter_is_refused_with_the_allowed_ones():
 
 # --------------------------------------------------------------------------- the gradient
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["pid", "ndi"])
+@pytest.mark.parametrize("name", ["pid", "lqr"])
 def test_the_gradient_of_a_whole_flight_matches_central_differences(name):
     """The reverse-mode gradient of the 25-s case2_mismatch cost (ISE and the penalties,
     from 2 s), along a random direction of every tunable component, against a central
