@@ -276,11 +276,11 @@ class TuningProblem:
             out.append(jax.vmap(one)(jnp.asarray(case.draws), jnp.asarray(case.run_indices)))
         return out
 
-    def run_costs(self, z: Any) -> list[Any]:
+    def run_costs(self, z: Any, case_terms: list[dict[str, Any]] | None = None) -> list[Any]:
         """Each scenario's run costs at ``z`` (a scalar, or one per run), failure penalty
-        included."""
+        included; from ``case_terms`` (``case_terms(z)``) where they are at hand."""
         out = []
-        for case, terms in zip(self.cases, self.case_terms(z), strict=True):
+        for case, terms in zip(self.cases, self.case_terms(z) if case_terms is None else case_terms, strict=True):
             win = case.window
             lost = jnp.clip((win.b - jax.lax.stop_gradient(terms["t_fail"])) / (win.b - win.a), 0.0, 1.0)
             failed = jnp.where(terms["status"] != 0, self.failure_penalty * lost, 0.0)

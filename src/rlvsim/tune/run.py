@@ -113,8 +113,9 @@ def _convergence_figure(states: Mapping[str, State], path: Path) -> None:
 
 def _heldout_rows(problem: TuningProblem, label: str, z: Any) -> list[dict[str, Any]]:
     rows = []
-    costs = problem.run_costs(jnp.asarray(z))
-    for case, terms, cost in zip(problem.cases, problem.case_terms(jnp.asarray(z)), costs, strict=True):
+    flown = problem.case_terms(jnp.asarray(z))
+    costs = problem.run_costs(jnp.asarray(z), flown)
+    for case, terms, cost in zip(problem.cases, flown, costs, strict=True):
         n = np.atleast_1d(np.asarray(cost)).size
         for k in range(n):
             row = {"scenario": case.scenario.name, "gains": label, "run": int(np.atleast_1d(case.run_indices)[k])}
