@@ -201,7 +201,7 @@ def test_the_differentiable_care_is_python_controls_lqr_and_its_derivative_the_d
     assert float(jax.jit(jax.grad(gain))(1.3)) == pytest.approx(float(fd), rel=1e-8)
 
 
-@pytest.mark.parametrize("name", ["pid", "ndi", "cafhc", "lqr"])
+@pytest.mark.parametrize("name", TUNABLE)
 def test_a_build_traced_in_the_tuned_values_gives_the_shipped_numbers(name):
     sc = load_scenario("case2").with_duration(0.1)
     cls = resolve(name)
@@ -212,7 +212,7 @@ def test_a_build_traced_in_the_tuned_values_gives_the_shipped_numbers(name):
     traced = jax.jit(lambda v: build_traced(cls, section, v, ctx))(values)
     # CAFHC's P B: the closed form traced, SciPy's solver on the host (to rounding)
     # LQR's K: the CARE by SciPy traced, by python-control (SLICOT) on the host
-    rtol = {"cafhc": 1e-13, "lqr": 1e-10}.get(name, 1e-15)
+    rtol = {"cafhc": 1e-13, "afhc": 1e-13, "lqr": 1e-10}.get(name, 1e-15)
     for a, b in zip(jax.tree_util.tree_leaves(traced), jax.tree_util.tree_leaves(eager), strict=True):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=rtol, atol=0)
 
