@@ -6,13 +6,14 @@ its dispersion, forward. A reverse-mode gradient comes with the flight it differ
 forward flight (the adjoint, and the checkpoints' recomputation), which is why every
 method's wall time is recorded beside its simulations.
 
-- ``adam`` (optax): one simulation and its gradient per iteration, a fixed step in the
-  coordinates (``learning_rate``; the coordinates are logit-scaled, so 0.05 moves a gain by
-  about 5 % of its log-range's middle slope).
+- ``adam`` (optax): one simulation and its gradient per iteration, steps of about
+  ``learning_rate`` in the coordinates. At the middle of its range, a step of 0.05
+  changes a log-scaled gain by the factor ``exp(0.05 ln(upper / lower) / 4)``: 5 % for
+  bounds a factor of 60 apart.
 - ``lbfgs`` (optax's L-BFGS direction, a backtracking line search): each trial point of
   the line search is flown with its gradient, one simulation.
-- ``slsqp`` (SciPy, the derivative-free reference of GNC practice: ``fmincon``-like SQP
-  with forward differences): each difference is a simulation, ``n + 1`` per gradient for
+- ``slsqp`` (SciPy's SQP with forward differences, the derivative-free reference of GNC
+  practice, like ``fmincon``): each difference is a simulation, ``n + 1`` per gradient for
   ``n`` coordinates.
 - ``nelder-mead`` (SciPy): the simplex, one simulation per vertex evaluated.
 
