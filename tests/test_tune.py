@@ -331,7 +331,13 @@ def test_every_method_keeps_to_its_budget_and_never_loses_its_best(small, method
 
     state = minimise(small, method, 8)
     h = state.history
-    assert 1 <= len(h) <= 8 and (len(h) == 8 or state.done)
+    # the budget is never exceeded; a method stopped short of it must have converged, and
+    # Adam (no stopping rule) spends it exactly, stopped by it, not done
+    assert len(h) <= 8
+    if method == "adam":
+        assert len(h) == 8 and not state.done
+    else:
+        assert len(h) == 8 or state.done, (len(h), state.done)
     best = [r["best_cost"] for r in h]
     assert best == sorted(best, reverse=True) and state.best_cost == best[-1] <= h[0]["cost"]
     assert state.best_cost == pytest.approx(float(small.compiled[0](jnp.asarray(state.best_z))), rel=1e-12)

@@ -40,3 +40,17 @@ def pytree_dataclass(cls: type[_T]) -> type[_T]:
 def replace(obj: _D, **changes: Any) -> _D:
     """``dataclasses.replace`` re-exported for PyTree dataclasses."""
     return dataclasses.replace(obj, **changes)
+
+
+def is_traced(*trees: Any) -> bool:
+    """Whether any leaf of ``trees`` is a JAX tracer (the value is being traced: jit, vmap,
+    grad, or a tuned field of a controller's section)."""
+    return any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree_util.tree_leaves(trees))
+
+
+def tree_where(cond: Any, a: _T, b: _T) -> _T:
+    """``jnp.where(cond, a, b)`` leaf by leaf of two PyTrees of one structure."""
+    import jax.numpy as jnp
+
+    chosen: _T = jax.tree_util.tree_map(lambda ai, bi: jnp.where(cond, ai, bi), a, b)
+    return chosen

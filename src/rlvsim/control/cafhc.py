@@ -33,7 +33,7 @@ import numpy as np
 from pydantic import model_validator
 
 from rlvsim import linalg3 as la
-from rlvsim._pytree import pytree_dataclass
+from rlvsim._pytree import is_traced, pytree_dataclass
 from rlvsim.config import InputError, Strict, quantity, quantity_vec
 from rlvsim.control.fuzzy import FuzzySets, basis, n_rules, uniform_sets
 from rlvsim.control.riccati import error_dynamics, lyapunov_PB, solve_tracking_riccati
@@ -317,19 +317,13 @@ def fuzzy_sets_of(c: CafhcSection, initial_attitude=(0.0, 0.0, 0.0)) -> FuzzySet
     return FuzzySets(centres=base.centres + jnp.asarray(centre)[:, None], widths=base.widths)
 
 
-def _traced(*values) -> bool:
-    import jax
-
-    return any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree_util.tree_leaves(values))
-
-
 def gains_of(c: CafhcSection) -> AdaptiveGains:
     """The adaptive laws' gains, and ``P B`` of eq. (26) per channel. Traced in a tuned
     ``k1``, ``k2``, ``rho`` or ``Q_diagonal`` (rlvsim.control.tunable), ``P B`` is the
     Lyapunov form's closed form (``lyapunov_PB``), which needs ``r = 2 rho^2`` (``r`` not
     given: the paper's choice); on the host it is SciPy's solution of each branch."""
     v = lambda t: jnp.asarray(t, dtype=float)  # noqa: E731
-    if _traced(c.k1, c.k2, c.rho, c.Q_diagonal, c.r):
+    if is_traced(c.k1, c.k2, c.rho, c.Q_diagonal, c.r):
         if c.r is not None:
             raise InputError(
                 "cafhc.r: tuning k1, k2, rho or Q_diagonal needs r left out (r = 2 rho^2, the Lyapunov "

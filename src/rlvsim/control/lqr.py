@@ -37,11 +37,10 @@ import dataclasses
 import math
 from typing import Annotated, Any, ClassVar
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
-from rlvsim._pytree import pytree_dataclass
+from rlvsim._pytree import is_traced, pytree_dataclass
 from rlvsim.config import Strict, quantity_vec
 from rlvsim.control._baseline import SURFACE, as_array, initial_model, linearise, tracking_errors, trim_deflection
 from rlvsim.control.riccati import care
@@ -103,14 +102,10 @@ class LinearModel:
     x0: np.ndarray
 
 
-def _traced(*values) -> bool:
-    return any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree_util.tree_leaves(values))
-
-
 def weights(c: LqrSection, g0) -> tuple[np.ndarray, np.ndarray]:
     """Bryson's ``(Q (6, 6), R (3, 3))`` of the section, with ``R = g0^T diag(1/a_max^2) g0``
     (in ``jnp`` where a tuned weight is traced, rlvsim.control.tunable)."""
-    xp: Any = jnp if _traced(c.max_error, c.max_rate_error, c.max_acceleration) else np
+    xp: Any = jnp if is_traced(c.max_error, c.max_rate_error, c.max_acceleration) else np
     Q = xp.diag(xp.concatenate([1.0 / xp.asarray(c.max_error) ** 2, 1.0 / xp.asarray(c.max_rate_error) ** 2]))
     g0 = np.asarray(g0, dtype=float)
     R = g0.T @ xp.diag(1.0 / xp.asarray(c.max_acceleration) ** 2) @ g0
@@ -127,7 +122,7 @@ def design(c: LqrSection, ctx) -> LinearModel:
     A = np.block([[np.zeros((3, 3)), np.eye(3)], [A21, A22]])
     B = np.vstack([np.zeros((3, 3)), g0])
     Q, R = weights(c, g0)
-    if _traced(Q, R):  # tuned weights: the CARE solved so that K is differentiable in them
+    if is_traced(Q, R):  # tuned weights: the CARE solved so that K is differentiable in them
         K = jnp.linalg.solve(R, B.T @ care(A, B, Q, R))
     else:
         K = np.asarray(control.lqr(A, B, Q, R)[0], dtype=float)

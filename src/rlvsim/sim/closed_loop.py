@@ -42,7 +42,7 @@ import jax
 import jax.numpy as jnp
 from jax.typing import ArrayLike
 
-from rlvsim._pytree import pytree_dataclass, replace, static_field
+from rlvsim._pytree import is_traced, pytree_dataclass, replace, static_field, tree_where
 from rlvsim.control.reference import sample as reference_sample
 from rlvsim.dynamics.rigid_body import (
     FlightOutputs,
@@ -184,11 +184,6 @@ class Records:
     realism: dict[str, jax.Array] = dataclasses.field(default_factory=dict)
 
 
-def _tree_where(cond: ArrayLike, a: _T, b: _T) -> _T:
-    chosen: _T = jax.tree_util.tree_map(lambda ai, bi: jnp.where(cond, ai, bi), a, b)
-    return chosen
-
-
 def ground_altitude(p: PlantParams, x0: PlantState, t0: ArrayLike) -> jax.Array:
     """The altitude (m) below which a run has hit the ground: 0 m for a run that starts at
     or above sea level (to within 1 m), else none (-inf; it may fly down to the
@@ -299,10 +294,10 @@ def step(loop: ClosedLoop, carry: LoopCarry) -> tuple[LoopCarry, Sample]:
     t_fail = jnp.where(newly, t, carry.t_fail)
     ok = status == 0
     new = LoopCarry(
-        x=_tree_where(ok, x_new, carry.x),
-        c=_tree_where(ok, c_new, carry.c),
-        s=_tree_where(ok, s_new, carry.s),
-        u=_tree_where(ok, u, carry.u),
+        x=tree_where(ok, x_new, carry.x),
+        c=tree_where(ok, c_new, carry.c),
+        s=tree_where(ok, s_new, carry.s),
+        u=tree_where(ok, u, carry.u),
         i=carry.i + 1,
         status=status,
         t_fail=t_fail,
@@ -378,7 +373,7 @@ def _checkpointed(block: Any, carry: LoopCarry, n_blocks: int) -> tuple[LoopCarr
             new, rec = interval(ci, None)
             if q * m == n_blocks:
                 return new, rec
-            return _tree_where(k * m + j < n_blocks, new, ci), rec
+            return tree_where(k * m + j < n_blocks, new, ci), rec
 
         done: tuple[LoopCarry, Sample] = jax.lax.scan(one, c, jnp.arange(m))
         return done
@@ -419,10 +414,6 @@ _advance_compiled = jax.jit(advance, static_argnums=2)
 _observe_compiled = jax.jit(observe)
 
 
-def _is_traced(tree: Any) -> bool:
-    return any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree_util.tree_leaves(tree))
-
-
 def run(loop: ClosedLoop) -> Records:
     """Fly ``loop`` from ``t0`` for ``spec.t_final`` s; its ``Records`` (SI, rad). Traceable
     (``jit``, ``vmap``, ``grad``) unless the loop runs in host-side chunks
@@ -432,7 +423,7 @@ def run(loop: ClosedLoop) -> Records:
     if not loop.chunk_blocks or loop.chunk_blocks >= loop.spec.n_blocks:
         records: Records = _run_compiled(replace(loop, chunk_blocks=0))
         return records
-    if _is_traced(loop):
+    if is_traced(loop):
         raise ValueError(
             "run: a loop with chunk_blocks runs on the host; prepare it with chunk_blocks=0 "
             "to trace it (jit, vmap, grad)"

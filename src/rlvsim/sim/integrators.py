@@ -10,7 +10,7 @@ import jax
 import jax.numpy as jnp
 from jax.typing import ArrayLike
 
-from rlvsim._pytree import replace
+from rlvsim._pytree import replace, tree_where
 from rlvsim.dynamics.outputs import FlightOutputs
 from rlvsim.dynamics.rigid_body import PlantInput, PlantParams, PlantState, actuator_update, evaluate
 
@@ -24,10 +24,6 @@ def _axpy(a, dx, x):
 
 #: the stages' offsets: stage i evaluates at ``t + c_i dt``, ``x + c_i dt k_(i-1)`` (k_0 at x)
 _STAGES = (0.0, 0.5, 0.5, 1.0)
-
-
-def _tree_where(cond, a, b):
-    return jax.tree_util.tree_map(lambda ai, bi: jnp.where(cond, ai, bi), a, b)
 
 
 def rk4_step(t: ArrayLike, x: PlantState, u: PlantInput, p: PlantParams, dt: float) -> tuple[PlantState, FlightOutputs]:
@@ -44,7 +40,7 @@ def rk4_step(t: ArrayLike, x: PlantState, u: PlantInput, p: PlantParams, dt: flo
     x = replace(x, deflection=actuator_update(p, t, x.deflection, u.deflection_command, dt))
 
     def stage(k_prev: PlantState, c: jax.Array) -> tuple[PlantState, tuple[PlantState, FlightOutputs]]:
-        xs = _tree_where(c == 0.0, x, _axpy(c * dt, k_prev, x))
+        xs = tree_where(c == 0.0, x, _axpy(c * dt, k_prev, x))
         k, out = evaluate(t + c * dt, xs, u, p)
         return k, (k, out)
 
