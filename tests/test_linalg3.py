@@ -99,3 +99,21 @@ def test_segment_index_and_interp_match_numpy():
     table = np.stack([fp, 2 * fp, fp - 1])  # several columns share one search
     np.testing.assert_allclose(interp(3.0, knots, table), [np.interp(3.0, knots, r) for r in table], rtol=1e-15)
     assert float(interp(5.0, np.array([2.0]), np.array([4.0]))) == 4.0  # one knot: constant
+
+
+def test_norm_is_the_plain_norm_with_a_zero_derivative_at_zero():
+    """``la.norm``: the value of ``sqrt(sum(a * a))`` bit for bit, its derivative away from 0
+    (forward and reverse), and 0 at 0, where ``jnp.sqrt``'s is NaN in both modes."""
+    a = jnp.asarray(np.random.default_rng(1).standard_normal((3, 5)))
+    assert la.norm(a, axis=None) == jnp.sqrt(jnp.sum(a**2))
+    np.testing.assert_array_equal(la.norm(a), jnp.sqrt(jnp.sum(a * a, axis=-1)))
+    t = jnp.ones_like(a)
+    _, jvp = jax.jvp(lambda x: la.norm(x, axis=None), (a,), (t,))
+    assert float(jvp) == pytest.approx(float(jnp.sum(a) / jnp.linalg.norm(a)), rel=1e-14)
+    np.testing.assert_allclose(jax.grad(lambda x: la.norm(x, axis=None))(a), a / jnp.linalg.norm(a), rtol=1e-14)
+    zero = jnp.zeros(3)
+    plain = jax.jvp(lambda x: jnp.sqrt(jnp.sum(x * x)), (zero,), (jnp.ones(3),))[1]
+    assert np.isnan(plain)  # what la.norm is for
+    assert jax.jvp(la.norm, (zero,), (jnp.ones(3),))[1] == 0.0
+    np.testing.assert_array_equal(jax.grad(la.norm)(zero), zero)
+    assert la.norm(zero) == 0.0

@@ -239,16 +239,35 @@ def test_the_gradient_of_a_whole_flight_matches_central_differences(name):
     """The reverse-mode gradient of the 25-s case2_mismatch cost (ISE and the penalties,
     from 2 s), along a random direction of every tunable component, against a central
     difference of the cost."""
-    problem = TuningProblem(["case2_mismatch"], name, metrics_start=2.0)
+    problem = TuningProblem(["case2_mismatch"], name, metrics_start=2.0, gradient="reverse")
+    assert problem.cases[0].loop.checkpoint
     z0 = jnp.asarray(problem.initial())
     cost = jax.jit(problem.cost)
-    value, grad = jax.jit(jax.value_and_grad(problem.cost))(z0)
+    value, grad = jax.jit(problem.value_and_grad)(z0)
     direction = np.random.default_rng(7).standard_normal(z0.size)
     direction /= np.linalg.norm(direction)
     h = 1e-4
     fd = (cost(z0 + h * direction) - cost(z0 - h * direction)) / (2 * h)
     assert np.isfinite(value) and float(value) == pytest.approx(float(cost(z0)), rel=1e-12)
     assert float(jnp.dot(grad, direction)) == pytest.approx(float(fd), rel=1e-5)
+
+
+def test_auto_differentiates_forward_up_to_16_coordinates_and_in_reverse_above():
+    """``gradient="auto"``: forward mode (no checkpoints) for PID's 9 coordinates, reverse
+    mode through the checkpointed loop for CAFHC's 30; ``forward`` and ``reverse`` force it."""
+    from rlvsim.tune.problem import FORWARD_UP_TO
+
+    sc = load_scenario("case2_mismatch").with_duration(0.1)
+    for name, n, expected in (("pid", 9, "forward"), ("cafhc", 30, "reverse")):
+        problem = TuningProblem([sc], name)
+        assert (sum(problem.sizes), problem.gradient) == (n, expected)
+        assert problem.cases[0].loop.checkpoint == (expected == "reverse")
+    assert 9 <= FORWARD_UP_TO < 30
+    assert TuningProblem([sc], "cafhc", gradient="forward").gradient == "forward"
+    from rlvsim.config import InputError
+
+    with pytest.raises(InputError, match="allowed: auto, forward, reverse"):
+        TuningProblem([sc], "pid", gradient="adjoint")
 
 
 # --------------------------------------------------------------------------- dispersed runs
@@ -359,6 +378,36 @@ def test_a_method_resumed_from_its_saved_state_goes_on_as_if_never_stopped(small
     assert resumed.best_z == whole.best_z
 
 
+def test_forward_and_reverse_mode_give_one_gradient(small):
+    """The methods' 0.2-s PID problem differentiates in forward mode (9 coordinates); the
+    reverse-mode gradient of the same cost agrees with it to rounding."""
+    assert small.gradient == "forward"
+    z0 = jnp.asarray(small.initial())
+    value, forward = small.compiled[1](z0)
+    reverse = jax.jit(jax.grad(small.cost))(z0)
+    assert float(value) == pytest.approx(float(small.compiled[0](z0)), rel=1e-12)
+    assert np.all(np.isfinite(forward)) and np.count_nonzero(forward) == forward.size
+    np.testing.assert_allclose(forward, reverse, rtol=1e-9, atol=1e-12 * float(np.max(np.abs(reverse))))
+
+
+def test_forward_mode_through_cafhc_is_finite_and_matches_central_differences():
+    """CAFHC's law takes norms of vectors that are zero at the start (its fuzzy parameters;
+    the tracking error at the trim point). With ``jnp.sqrt`` there, forward mode is NaN in
+    every component (0 times an infinite derivative); ``linalg3.norm`` gives 0 there."""
+    problem = TuningProblem(
+        [load_scenario("case2_mismatch").with_duration(0.02)], "cafhc", gradient="forward", metrics_start=0.0
+    )
+    z0 = jnp.asarray(problem.initial())
+    _, grad = problem.compiled[1](z0)
+    assert np.all(np.isfinite(grad)), grad
+    d = np.random.default_rng(5).standard_normal(z0.size)
+    d /= np.linalg.norm(d)
+    h = 1e-4
+    cost = problem.compiled[0]
+    fd = (cost(z0 + h * d) - cost(z0 - h * d)) / (2 * h)
+    assert float(jnp.dot(grad, d)) == pytest.approx(float(fd), rel=1e-5)
+
+
 def test_an_unknown_method_is_refused_with_the_allowed_ones(small):
     from rlvsim.tune.methods import minimise
 
@@ -435,9 +484,9 @@ def test_rlvsim_tune_writes_the_tuned_section_that_compare_reproduces_and_resume
             "compare",
             str(sc),
             "--controllers",
-            "pid",
+            "pid,pid@tuned",
             "--controller-params",
-            f"pid={out / 'pid.toml'}",
+            f"pid@tuned={out / 'pid.toml'}",
             "--t-start",
             "0.2",
             "--out",
@@ -448,8 +497,12 @@ def test_rlvsim_tune_writes_the_tuned_section_that_compare_reproduces_and_resume
     from rlvsim.analysis.compare import read_metrics
 
     nominal, compared = read_metrics(out / "nominal.csv"), read_metrics(cmp_out / "metrics.csv")
+    tuned = compared[compared["controller"] == "pid@tuned"].reset_index(drop=True)
+    shipped = compared[compared["controller"] == "pid"].reset_index(drop=True)
+    assert len(tuned) == len(shipped) == len(nominal) == 3
     for col in ("ise", "iae", "max_abs_error", "total_variation"):
-        np.testing.assert_allclose(compared[col], nominal[col], rtol=1e-12, err_msg=col)
+        np.testing.assert_allclose(tuned[col], nominal[col], rtol=1e-12, err_msg=col)
+    assert not np.allclose(shipped["ise"], tuned["ise"])  # beside it, the shipped gains
     resumed = CliRunner().invoke(app, args)
     assert resumed.exit_code == 0, resumed.output
     assert pd.read_csv(out / "convergence.csv").equals(conv)

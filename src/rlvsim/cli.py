@@ -298,7 +298,8 @@ def compare_command(
         "--controller-params",
         metavar="NAME=FILE",
         help="A controller's parameters from a TOML file, instead of the scenarios' controllers.NAME table: "
-        "NAME as given in --controllers. Repeatable, once per controller.",
+        "NAME as given in --controllers. Repeatable, once per controller. NAME@TAG in --controllers "
+        "flies NAME with the file given for NAME@TAG, beside NAME's own parameters.",
     ),
     out: Path = typer.Option(Path("results/compare"), "--out", "-o", help="Output folder."),
     t_start: float = typer.Option(2.0, "--t-start", help="Start of the metrics window (s)."),
@@ -437,6 +438,12 @@ def tune_command(
     t_start: float = typer.Option(2.0, "--t-start", help="Start of the cost's metrics window (s)."),
     reduction: str = typer.Option("mean", "--reduction", help="The runs' costs reduced by: mean or softmax."),
     seed: int = typer.Option(20261224, "--seed", help="Seed of the dispersed runs' draws."),
+    gradient: str = typer.Option(
+        "auto",
+        "--gradient",
+        help="The gradient: forward (mode), reverse (mode, checkpointed), or auto: forward up to 16 "
+        "coordinates, reverse above (docs/tuning.md).",
+    ),
     out: Path = typer.Option(Path("results/tune"), "--out", "-o", help="Output folder (rerun to resume)."),
 ):
     """Tune a controller's gains by gradient through the closed loop; judge them on held-out runs."""
@@ -464,6 +471,7 @@ def tune_command(
                 metrics_start=t_start,
                 reduction=reduction,
                 references=references,
+                gradient=gradient,
                 progress=progress,
                 command="rlvsim " + " ".join(shlex.quote(a) for a in sys.argv[1:]),
             )

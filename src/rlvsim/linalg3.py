@@ -22,6 +22,7 @@ __all__ = [
     "mtv",
     "mm",
     "dot",
+    "norm",
     "cross",
     "det",
     "inv",
@@ -49,6 +50,17 @@ def mm(A, B):
 
 def dot(a, b):
     return jnp.sum(a * b, axis=-1)
+
+
+def norm(a, axis=-1):
+    """``sqrt(sum(a * a, axis))`` (``axis=None``: over every element), with a zero derivative
+    at ``a = 0``, the subgradient of 0. ``jnp.sqrt``'s derivative is infinite at 0, and a
+    zero tangent or cotangent times it is NaN: forward mode through a norm of a zero vector
+    (an adaptive law's parameters at their start, a tracking error at a trim point) would
+    carry NaN into the whole run. The value is the plain expression's, bit for bit."""
+    s = jnp.sum(a * a, axis=axis)
+    positive = s > 0
+    return jnp.where(positive, jnp.sqrt(jnp.where(positive, s, 1.0)), 0.0)
 
 
 def cross(a, b):

@@ -1,7 +1,9 @@
 """``rlvsim compare``: any controllers on the same scenarios, with the standard metrics.
 
 Every scenario is flown with every controller (registered names, or
-``path/to/file.py:ClassName``). Written to ``out``:
+``path/to/file.py:ClassName``). ``NAME@TAG`` in the list is NAME flown with the parameters
+given for ``NAME@TAG`` (``params``), so that shipped and tuned gains stand in one table
+(``--controllers ndi,ndi@tuned --controller-params ndi@tuned=FILE``). Written to ``out``:
 
 * one NetCDF per (scenario, controller): ``<scenario>_<controller>.nc``;
 * ``metrics.csv`` and ``metrics.md``: one row per scenario, controller and channel with
@@ -86,12 +88,17 @@ def compare(
     out = Path(out) if out is not None else None
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
+    params = dict(params or {})
+    labelled = {ctrl: _labelled(ctrl, params) for ctrl in controllers}
     for sc in loaded:
         runs[sc.name] = {}
         for ctrl in controllers:
             if progress:
                 progress(f"{sc.name} with {ctrl}")
-            result = simulate(sc, ctrl, (params or {}).get(ctrl))
+            result = simulate(sc, labelled[ctrl], params.get(ctrl))
+            if labelled[ctrl] != ctrl:  # NAME@TAG: the same law with other parameters, beside NAME
+                ds = result.dataset.assign_attrs(controller=ctrl)
+                result = dataclasses.replace(result, dataset=ds, controller=ctrl)
             runs[sc.name][result.controller] = result.dataset
             frames.append(metrics_of(result.dataset, sc, t_start))
             if out is not None:
@@ -102,6 +109,25 @@ def compare(
             progress("figures and report")
         files += write_outputs(metrics, runs, out)
     return Comparison(metrics=metrics, runs=runs, files=tuple(files))
+
+
+def _labelled(ctrl: str, params: Mapping[str, Any]) -> str:
+    """The controller to fly for ``ctrl`` as given in the list: ``NAME@TAG`` is NAME flown
+    with the parameters given for ``NAME@TAG`` (a tuned section beside the shipped gains,
+    as ``rlvsim evaluate`` labels it); anything else is flown as it is."""
+    from rlvsim.config import InputError
+
+    if "@" not in ctrl:
+        return ctrl
+    name, tag = ctrl.rsplit("@", 1)
+    if not name or not tag or "/" in tag or ":" in tag:
+        return ctrl
+    if ctrl not in params:
+        raise InputError(
+            f"--controllers: {ctrl!r} labels {name!r} with other parameters; allowed: give them with "
+            f"--controller-params {ctrl}=FILE"
+        )
+    return name
 
 
 def _markdown(metrics) -> str:

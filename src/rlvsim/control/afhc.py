@@ -14,6 +14,7 @@ from typing import ClassVar
 
 import jax.numpy as jnp
 
+from rlvsim import linalg3 as la
 from rlvsim._pytree import pytree_dataclass
 from rlvsim.control.cafhc import (
     DIAGNOSTICS,
@@ -75,8 +76,8 @@ class AFHC:
             u_T=u_T,
             u_H=zero3,
             eps_F_norm=jnp.zeros(()),
-            theta_f_norm=jnp.sqrt(jnp.sum(theta_f**2)),
-            theta_g_norm=jnp.sqrt(jnp.sum(theta_g**2)),
+            theta_f_norm=la.norm(theta_f, axis=None),
+            theta_g_norm=la.norm(theta_g, axis=None),
             m_f_norm=jnp.zeros(()),
             m_g_norm=jnp.zeros(()),
             xi_max=jnp.max(xi),

@@ -107,7 +107,7 @@ def tracking_signals(p: CafhcParams, t, meas, ref, region_variable: str, fuzzy_i
     s = g_.PB[:, 0] * e + g_.PB[:, 1] * edot
     f, gm = attitude_model(p.nominal, meas)
     z = e if region_variable == "error" else x
-    norm_z = jnp.sqrt(la.dot(z, z))
+    norm_z = la.norm(z)
     inside = norm_z <= p.Rx
     xi = basis(p.sets, e if fuzzy_input == "error" else x) * inside
     return dict(x=x, xdot=xdot, yd=yd, yd_ddot=yd_ddot, e=e, s=s, KE=KE, f=f, g=gm, xi=xi, norm_z=norm_z)
@@ -184,11 +184,11 @@ class CAFHC:
             tau=tau,
             u_T=u_T,
             u_H=u_H,
-            eps_F_norm=jnp.sqrt(la.dot(eps_F, eps_F)),
-            theta_f_norm=jnp.sqrt(jnp.sum(theta_f**2)),
-            theta_g_norm=jnp.sqrt(jnp.sum(theta_g**2)),
-            m_f_norm=jnp.sqrt(jnp.sum(st.m_f**2)),
-            m_g_norm=jnp.sqrt(jnp.sum(st.m_g**2)),
+            eps_F_norm=la.norm(eps_F),
+            theta_f_norm=la.norm(theta_f, axis=None),
+            theta_g_norm=la.norm(theta_g, axis=None),
+            m_f_norm=la.norm(st.m_f, axis=None),
+            m_g_norm=la.norm(st.m_g, axis=None),
             xi_max=jnp.max(xi),
         )
         return new, plant_input(deflection_command=u), info

@@ -1,13 +1,19 @@
 """A tuning problem: a controller's tunable parameters in, one differentiable cost out.
 
 ``TuningProblem(scenarios, controller)`` prepares each scenario's closed loop once
-(``rlvsim.sim.prepare.prepare``, checkpointed for reverse mode) and its ``DesignContext``,
+(``rlvsim.sim.prepare.prepare``; checkpointed where the gradient is taken in reverse mode)
+and its ``DesignContext``,
 and gathers the controller's tunable fields (``rlvsim.control.tunable``). Its cost is a
 function of one vector ``z``, the unbounded coordinates of every tunable component in
 the order of the fields: ``z`` gives the fields' values, the controller's ``build``
 traced in those values gives its numbers, each scenario's loop flies with them, and the
-run's terms (``rlvsim.tune.costs``) are weighed and summed over the scenarios. ``jax.grad``
-of it is the adjoint of the whole flight.
+run's terms (``rlvsim.tune.costs``) are weighed and summed over the scenarios. Its
+gradient (``value_and_grad``) is taken in forward mode for a few coordinates (one tangent
+per coordinate carried through the flight: no checkpoints, and the program compiles in
+about 2-3 times the forward loop's time) and in reverse mode for many (the adjoint of the
+whole flight through the checkpointed loop: its cost does not grow with the number of
+coordinates, its program compiles in 6-10 times the loop's); ``gradient="auto"`` chooses
+by ``FORWARD_UP_TO`` (docs/tuning.md, "Forward or reverse mode").
 
 With ``dispersion`` (a campaign's ``[[dispersion]]`` and ``[[fault]]`` tables, or a
 campaign file whose tables are taken), each scenario is flown ``runs`` times, run ``k``
@@ -48,6 +54,12 @@ FAILURE_PENALTY = 1e4
 
 
 REDUCTIONS = ("mean", "softmax")
+
+#: how the gradient is computed: forward mode (``jax.jacfwd``: the flight once, with one
+#: tangent per coordinate), reverse mode (``jax.grad`` through the checkpointed loop), or
+#: ``auto``: forward up to ``FORWARD_UP_TO`` coordinates, reverse above (docs/tuning.md)
+GRADIENTS = ("auto", "forward", "reverse")
+FORWARD_UP_TO = 16
 
 
 @dataclasses.dataclass(frozen=True)
@@ -107,6 +119,7 @@ class TuningProblem:
         seed: int = 0,
         reduction: str = "mean",
         temperature: float = 0.5,
+        gradient: str = "auto",
     ) -> None:
         from rlvsim.control.registry import resolve
         from rlvsim.sim.prepare import controller_section, design_context, prepare
@@ -129,6 +142,13 @@ class TuningProblem:
                 )
             fields = [known[p] for p in params]
         self.fields: list[TunableField] = fields
+        self.sizes = [f.size or 1 for f in self.fields]
+        if gradient not in GRADIENTS:
+            raise InputError(f"tune: gradient {gradient!r}; allowed: {', '.join(GRADIENTS)}")
+        if gradient == "auto":
+            gradient = "forward" if sum(self.sizes) <= FORWARD_UP_TO else "reverse"
+        #: ``forward`` or ``reverse``: how ``value_and_grad`` differentiates the cost
+        self.gradient: str = gradient
         if reduction not in REDUCTIONS:
             raise InputError(f"tune: reduction {reduction!r}; allowed: {', '.join(REDUCTIONS)}")
         if not (isinstance(runs, int) and runs >= 1):
@@ -145,7 +165,8 @@ class TuningProblem:
             scenario = sc if isinstance(sc, Scenario) else load_scenario(sc)
             dispersed = self._dispersed(scenario, tables) if tables is not None else {}
             scenario = dispersed.get("scenario", scenario)
-            loop = prepare(scenario, self.cls, parameters, checkpoint=True)
+            # reverse mode stores the carry at checkpoints only; forward mode needs none
+            loop = prepare(scenario, self.cls, parameters, checkpoint=self.gradient == "reverse")
             section = controller_section(scenario, self.cls, parameters)
             ctx = design_context(scenario, 1.0 / scenario.spec.controller.sample_rate)
             act = loop.plant.vehicle.actuators
@@ -162,7 +183,6 @@ class TuningProblem:
                     **self._runs_of(dispersed, loop),
                 )
             )
-        self.sizes = [f.size or 1 for f in self.fields]
 
     def _dispersed(self, scenario: Scenario, tables: dict[str, Any]) -> dict[str, Any]:
         """The campaign of ``scenario`` with the dispersion's tables, and its runs' draws."""
@@ -296,10 +316,26 @@ class TuningProblem:
         m = jax.lax.stop_gradient(jnp.max(c))  # the value does not depend on m: a shift for range
         return m + T * jnp.log(jnp.mean(jnp.exp((c - m) / T)))
 
+    def value_and_grad(self, z: Any) -> tuple[Any, Any]:
+        """The cost at ``z`` and its gradient, by ``self.gradient``'s mode: ``forward``
+        flies each run once carrying one tangent per coordinate of ``z`` (``jax.jacfwd``;
+        no checkpoints: its memory does not grow with the horizon), ``reverse`` flies it
+        and its adjoint (``jax.grad`` through the checkpointed loop). The two agree to
+        rounding (tests/test_tune.py)."""
+        if self.gradient == "reverse":
+            return jax.value_and_grad(self.cost)(z)
+
+        def both(z: Any) -> tuple[Any, Any]:
+            value = self.cost(z)
+            return value, value
+
+        grad, value = jax.jacfwd(both, has_aux=True)(z)
+        return value, grad
+
     @functools.cached_property
     def compiled(self) -> tuple[Any, Any]:
-        """``(jit(cost), jit(value_and_grad(cost)))``, shared by every method run on the problem."""
-        return jax.jit(self.cost), jax.jit(jax.value_and_grad(self.cost))
+        """``(jit(cost), jit(value_and_grad))``, shared by every method run on the problem."""
+        return jax.jit(self.cost), jax.jit(self.value_and_grad)
 
     def cost(self, z: Any) -> Any:
         """The cost at ``z``: each scenario's runs reduced, summed over the scenarios

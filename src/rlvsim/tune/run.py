@@ -143,13 +143,15 @@ def tune(
     reduction: str = "mean",
     references: bool = True,
     learning_rate: float = 0.05,
+    gradient: str = "auto",
     progress: Callable[[str, int, int], None] | None = None,
     command: str | None = None,
 ) -> TuneResult:
     """Tune ``controller`` on ``scenarios`` (module docstring). ``iterations``: the budget
     of simulations of every method; ``dispersion``: a campaign file or name whose
     ``[[dispersion]]`` and ``[[fault]]`` tables disperse the runs (default the shipped
-    ``case2_dispersed``); ``progress(label, done, total)`` after each simulation."""
+    ``case2_dispersed``); ``gradient``: ``auto``, ``forward`` or ``reverse``
+    (``TuningProblem``); ``progress(label, done, total)`` after each simulation."""
     import pandas as pd
 
     if method not in METHODS:
@@ -173,6 +175,7 @@ def tune(
         "metrics_start": metrics_start,
         "reduction": reduction,
         "learning_rate": learning_rate,
+        "gradient": gradient,
     }
     cfg_path = out / "tune.json"
     if cfg_path.exists():
@@ -191,6 +194,7 @@ def tune(
         weights=weights,
         metrics_start=metrics_start,
         reduction=reduction,
+        gradient=gradient,
     )
     problem = TuningProblem(scenarios, controller, runs=runs, first_run=0, **common)
     name = problem.name
