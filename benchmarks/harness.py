@@ -95,8 +95,8 @@ WORKLOADS: tuple[Workload, ...] = (
     ),
     Workload(
         "gradient",
-        "reverse mode through whole case-2 PID runs of 1, 5 and 25 s (checkpointed; 1 s also without): "
-        "compile times against the forward loop, run time, memory",
+        "the gradient of whole case-2 PID runs of 1, 5 and 25 s, in reverse mode (checkpointed; 1 s also "
+        "without) and forward mode: compile and run times against the forward loop, memory",
         "gradient_horizon",
         {"horizons": (1.0, 5.0, 25.0), "plain_up_to_s": 1.0},
         {"horizons": (0.2, 1.0), "plain_up_to_s": 0.2},
@@ -396,9 +396,11 @@ def summary_rows(record: dict) -> list[tuple[str, str, str]]:
     if name == "gradient":
         return [
             (
-                f"{row['horizon_s']:g} s{'' if row['checkpoint'] else ', not checkpointed'}: gradient memory "
+                f"{row['horizon_s']:g} s, {row['mode']} mode"
+                f"{', checkpointed' if row['checkpoint'] else ''}: gradient memory "
                 f"(forward {_fmt(row['forward_memory_mib'], 'MiB')}); compile {_fmt(row['gradient_compile_s'], 's')}, "
-                f"{_fmt(row['compile_ratio'])} x forward; run {_fmt(row['gradient_run_s'], 's')}",
+                f"{_fmt(row['compile_ratio'])} x forward; run {_fmt(row['gradient_run_s'], 's')}, "
+                f"{_fmt(row['run_ratio'])} x forward",
                 _fmt(row["gradient_memory_mib"], "MiB"),
                 "",
             )

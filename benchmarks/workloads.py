@@ -266,46 +266,74 @@ def _memory_mib(compiled) -> float | None:
 def gradient_horizon(
     scenario: str = "case2", controller: str = "pid", horizons=(1.0, 5.0, 25.0), plain_up_to_s: float = 1.0
 ) -> dict:
-    """Reverse mode through whole runs (``jax.grad`` of the tracking error's ISE with respect
-    to every number of the controller's parameters) against the horizon: the forward run's
-    and the gradient's XLA compile times, the gradient's run time, and the memory XLA
-    assigns to each program (``memory_analysis``: temporaries, arguments and outputs), with
-    the loop checkpointed (``prepare(..., checkpoint=True)``) and, up to ``plain_up_to_s``,
-    without (every sample's residuals stored)."""
+    """The gradient of a whole run (the tracking error's ISE with respect to every number
+    of the controller's parameters) against the horizon, in the two modes that tuning uses
+    (``rlvsim.tune.problem``): reverse mode (``jax.grad``) with the loop checkpointed
+    (``prepare(..., checkpoint=True)``) and, up to ``plain_up_to_s``, without (every
+    sample's residuals stored); and forward mode (``jax.jacfwd``: one tangent per number,
+    no checkpoints). Per row: the gradient's XLA compile time and its ratio to the forward
+    loop's (the plain loop, compiled first at each horizon), the gradient's run time and
+    its ratio to the forward run's, and the memory XLA assigns to each program
+    (``memory_analysis``: temporaries, arguments and outputs)."""
     import jax
+    import jax.numpy as jnp
 
     from rlvsim._pytree import replace
+
+    def timed(f, x):
+        t0 = time.perf_counter()
+        compiled = jax.jit(f).lower(x).compile()
+        t1 = time.perf_counter()
+        jax.block_until_ready(compiled(x))
+        t2 = time.perf_counter()
+        out = jax.block_until_ready(compiled(x))
+        t3 = time.perf_counter()
+        return compiled, t1 - t0, min(t2 - t1, t3 - t2), out
 
     rows = []
     for horizon in horizons:
         sc = scenario_with(scenario, horizon)
         base = replace(closed_loop_inputs(sc, controller), meta=None)
-        for checkpoint in (True, False):
-            if not checkpoint and horizon > plain_up_to_s:
-                continue
-            loop = replace(base, checkpoint=checkpoint)
+        leaves, tree = jax.tree_util.tree_flatten(base.cparams)
+        floating = [i for i, v in enumerate(leaves) if jnp.issubdtype(jnp.asarray(v).dtype, jnp.floating)]
+        sizes = [int(np.size(leaves[i])) for i in floating]
+        x0 = jnp.concatenate([jnp.ravel(jnp.asarray(leaves[i], dtype=float)) for i in floating])
+
+        def of_vector(loop, x):
+            """The loop's cost as a function of the vector of its controller's numbers."""
             cost = _tracking_cost(loop)
-            t0 = time.perf_counter()
-            fwd = jax.jit(cost).lower(loop.cparams).compile()
-            t1 = time.perf_counter()
-            grad = jax.jit(jax.grad(cost)).lower(loop.cparams).compile()
-            t2 = time.perf_counter()
-            jax.block_until_ready(grad(loop.cparams))
-            t3 = time.perf_counter()
-            g = jax.block_until_ready(grad(loop.cparams))
-            t4 = time.perf_counter()
-            finite = all(bool(np.all(np.isfinite(np.asarray(v)))) for v in jax.tree_util.tree_leaves(g))
+
+            def f(x):
+                new, k = list(leaves), 0
+                for i, n in zip(floating, sizes, strict=True):
+                    new[i] = x[k : k + n].reshape(np.shape(leaves[i]))
+                    k += n
+                return cost(jax.tree_util.tree_unflatten(tree, new))
+
+            return f
+
+        plain = replace(base, checkpoint=False)
+        fwd, fwd_compile, fwd_run, _ = timed(of_vector(plain, x0), x0)
+        variants = [("reverse", True), *([("reverse", False)] if horizon <= plain_up_to_s else []), ("forward", False)]
+        for mode, checkpoint in variants:
+            f = of_vector(replace(base, checkpoint=checkpoint), x0)
+            grad_f = jax.grad(f) if mode == "reverse" else jax.jacfwd(f)
+            grad, compile_s, run_s, g = timed(grad_f, x0)
             rows.append(
                 {
                     "horizon_s": horizon,
+                    "mode": mode,
                     "checkpoint": checkpoint,
-                    "forward_compile_s": t1 - t0,
-                    "gradient_compile_s": t2 - t1,
-                    "compile_ratio": (t2 - t1) / (t1 - t0),
-                    "gradient_run_s": min(t3 - t2, t4 - t3),
+                    "numbers": int(x0.size),
+                    "forward_compile_s": fwd_compile,
+                    "gradient_compile_s": compile_s,
+                    "compile_ratio": compile_s / fwd_compile,
+                    "forward_run_s": fwd_run,
+                    "gradient_run_s": run_s,
+                    "run_ratio": run_s / fwd_run,
                     "forward_memory_mib": _memory_mib(fwd),
                     "gradient_memory_mib": _memory_mib(grad),
-                    "finite": finite,
+                    "finite": bool(np.all(np.isfinite(np.asarray(g)))),
                 }
             )
     return {"scenario": scenario, "controller": controller, "cost": "ISE of the tracking error", "rows": rows}

@@ -424,7 +424,7 @@ def tune_command(
     heldout: int = typer.Option(16, "--heldout", help="Held-out runs per scenario that judge the result (runs N..)."),
     iterations: int = typer.Option(30, "--iterations", help="Budget of simulations of every method."),
     method: str = typer.Option(
-        "adam", "--method", help="The method whose result is written: adam, lbfgs, slsqp, nelder-mead."
+        "lbfgs", "--method", help="The method whose result is written: lbfgs, adam, slsqp, nelder-mead."
     ),
     references: bool = typer.Option(
         True, "--references/--no-references", help="Also run the other methods at the same budget, for comparison."
@@ -491,6 +491,12 @@ def tune_command(
             f"{st.best_cost:.4g}",
         )
     console.print(table)
+    t = result.timing
+    console.print(
+        f"gradient in {t['gradient_mode']} mode over {t['coordinates']} coordinates; its first call (tracing and "
+        f"compilation) took {t['gradient_first_call_s']:.1f} s, the cost's {t['cost_first_call_s']:.1f} s, "
+        "before the methods' clocks"
+    )
     mean = result.heldout.groupby("gains")["cost"].mean()
     console.print(
         f"held-out cost (mean of {heldout} runs per scenario): shipped {mean['shipped']:.4g}, tuned {mean['tuned']:.4g}"

@@ -17,6 +17,9 @@
   as given, undispersed, flown with the tuned section from ``NAME.toml``: what
   ``rlvsim compare SCENARIO --controllers NAME --controller-params NAME=out/NAME.toml``
   gives;
+- ``timing.json``: the gradient's mode, the number of coordinates, and the first calls
+  of the gradient and of the cost (tracing and compilation, before any method's clock
+  starts);
 - ``tune.json`` (the configuration: a rerun with another one is refused) and one
   ``state-METHOD.json`` per method: a command cut off goes on from the last simulation of
   each method (``rlvsim.tune.methods``).
@@ -48,7 +51,8 @@ DEFAULT_DISPERSION = "case2_dispersed"
 @dataclasses.dataclass(frozen=True)
 class TuneResult:
     """What ``tune`` computed: the problem, each method's ``State``, the tuned section,
-    the held-out table (one row per run and gains) and the files written."""
+    the held-out table (one row per run and gains), the files written and the timing of
+    the compilation."""
 
     problem: TuningProblem
     states: dict[str, State]
@@ -56,6 +60,8 @@ class TuneResult:
     heldout: Any
     nominal: Any
     files: list[Path]
+    #: the gradient's mode, the coordinates and the first calls' times (``timing.json``)
+    timing: dict[str, Any] = dataclasses.field(default_factory=dict)
 
 
 def _dispersion_source(dispersion: Any) -> Any:
@@ -132,7 +138,7 @@ def tune(
     controller: str,
     out: str | Path,
     params: Sequence[str] | None = None,
-    method: str = "adam",
+    method: str = "lbfgs",
     iterations: int = 30,
     runs: int = 4,
     heldout: int = 16,
@@ -169,7 +175,8 @@ def tune(
         "iterations": iterations,
         "runs": runs,
         "heldout": heldout,
-        "dispersion": str(source),
+        # as given (a shipped name stays a name), so that the folder resumes from any checkout
+        "dispersion": str(dispersion) if dispersion is not None else DEFAULT_DISPERSION,
         "seed": seed,
         "weights": dataclasses.asdict(CostWeights.of(weights)),
         "metrics_start": metrics_start,
@@ -198,6 +205,25 @@ def tune(
     )
     problem = TuningProblem(scenarios, controller, runs=runs, first_run=0, **common)
     name = problem.name
+    # compile the flight and its gradient before any method starts its clock, so that
+    # every method's wall time is its simulations' alone (timing.json: the compilation)
+    import time
+
+    import jax
+
+    t0 = time.perf_counter()
+    z0 = jnp.asarray(problem.initial())
+    jax.block_until_ready(problem.compiled[1](z0))
+    t1 = time.perf_counter()
+    jax.block_until_ready(problem.compiled[0](z0))
+    t2 = time.perf_counter()
+    timing = {
+        "gradient_mode": problem.gradient,
+        "coordinates": int(z0.size),
+        "gradient_first_call_s": t1 - t0,
+        "cost_first_call_s": t2 - t1,
+    }
+    (out / "timing.json").write_text(json.dumps(timing, indent=2))
     methods = [method, *[m for m in METHODS if m != method]] if references else [method]
     states: dict[str, State] = {}
     total = iterations * len(methods) + 2
@@ -216,7 +242,7 @@ def tune(
         states[m] = minimise(problem, m, iterations, state=state, learning_rate=learning_rate, on_simulation=saved)
         states[m].save(path)
         done += iterations
-    files = [cfg_path, *(out / f"state-{m}.json" for m in methods)]
+    files = [cfg_path, out / "timing.json", *(out / f"state-{m}.json" for m in methods)]
     rows = [{"method": m, **r} for m, st in states.items() for r in st.history]
     conv = pd.DataFrame(rows)
     conv.to_csv(out / "convergence.csv", index=False)
@@ -252,4 +278,6 @@ def tune(
     nominal: Any = compare(list(scenarios), [controller], t_start=metrics_start, params={controller: toml_path}).metrics
     write_metrics_csv(nominal, out / "nominal.csv")  # as rlvsim compare writes its metrics.csv
     files.append(out / "nominal.csv")
-    return TuneResult(problem=problem, states=states, section=section, heldout=table, nominal=nominal, files=files)
+    return TuneResult(
+        problem=problem, states=states, section=section, heldout=table, nominal=nominal, files=files, timing=timing
+    )
