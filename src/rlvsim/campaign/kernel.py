@@ -43,6 +43,7 @@ from rlvsim.dynamics.initial import state_of
 from rlvsim.dynamics.rigid_body import ActuatorFaults
 from rlvsim.sim.closed_loop import run
 from rlvsim.sim.metrics import actuator_activity, run_metrics
+from rlvsim.sim.precision import arithmetic, to_host, to_run
 from rlvsim.vehicle.model import SURFACES
 
 MIN_LANES = 4
@@ -255,7 +256,11 @@ class CampaignKernel:
         if lanes > n:  # pad with copies of the first run; their results are dropped
             values_si = np.concatenate([values_si, np.repeat(values_si[:1], lanes - n, axis=0)])
             idx = np.concatenate([idx, np.repeat(idx[:1], lanes - n)])
-        out = self._fn(self._loop_arg, self.base, jnp.asarray(values_si), jnp.asarray(idx))
+        p = self.spec.precision
+        with arithmetic(p):  # a float32 campaign flies in 32 bits; its metrics are reduced in 64
+            out = self._fn(to_run(self._loop_arg, p), to_run(self.base, p), jnp.asarray(values_si), jnp.asarray(idx))
+        if p != "float64":
+            out = to_host(out)
         out = self._reduce_fn(out, jnp.asarray(self.deflection_limits_deg))
         out = jax.tree_util.tree_map(lambda a: np.asarray(a)[:n], out)
         out["t"] = out["t"][0]

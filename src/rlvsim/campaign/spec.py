@@ -164,6 +164,8 @@ class CampaignInfo(Strict):
     seed: int = Field(ge=0, lt=2**63)
     chunk_size: int = Field(default=64, ge=1, le=65536)
     duration: Annotated[float | None, quantity("time", gt=0, le=1e5)] = None
+    #: the runs' arithmetic (``rlvsim.sim.precision``); default the scenario's
+    precision: Literal["float64", "float32"] | None = None
 
     _name = field_validator("name")(check_name)
 
@@ -299,6 +301,8 @@ class Campaign:
             self.scenario = self.scenario.with_duration(c.duration)  # validated again, as a file would be
         if spec.realism is not None:
             self.scenario = self.scenario.with_realism(spec.realism, source, "realism")
+        if c.precision is not None:
+            self.scenario = self.scenario.with_precision(c.precision)
         from rlvsim.control.registry import is_file_spec
         from rlvsim.control.registry import resolve as _resolve
 

@@ -246,9 +246,22 @@ class Scenario:
                 "step": s(sim.step),
                 "output_interval": s(sim.output_interval),
                 "aerodynamic_rates": sim.aerodynamic_rates,
+                "precision": sim.precision,
             },
             self.source,
         )
+        spec = self.spec.model_copy(update={"simulation": new_sim})
+        return Scenario(spec, base_dir=self.base_dir, source=self.source, aliased=self.aliased)
+
+    def with_precision(self, precision: str) -> Scenario:
+        """The scenario flown in ``precision`` (``float64`` or ``float32``:
+        ``simulation.precision``)."""
+        from rlvsim.config import InputError
+        from rlvsim.sim.precision import PRECISIONS
+
+        if precision not in PRECISIONS:
+            raise InputError(f"{self.source}: --precision {precision!r}; allowed: {', '.join(PRECISIONS)}")
+        new_sim = self.spec.simulation.model_copy(update={"precision": precision})
         spec = self.spec.model_copy(update={"simulation": new_sim})
         return Scenario(spec, base_dir=self.base_dir, source=self.source, aliased=self.aliased)
 

@@ -159,6 +159,9 @@ class SimulationSection(Strict):
     #: damping derivatives act on the motion relative to the air) or relative to local NED
     #: (the convention of NASA's check-case tools; docs/verification.md, case 15)
     aerodynamic_rates: Literal["air_mass", "ned"] = "air_mass"
+    #: the arithmetic of the flight: float64, or float32 (``rlvsim.sim.precision``; its
+    #: accuracy against float64 in docs/precision.md)
+    precision: Literal["float64", "float32"] = "float64"
 
     @model_validator(mode="after")
     def _multiples(self):

@@ -63,12 +63,14 @@ _T = TypeVar("_T")
 class LoopSpec(NamedTuple):
     """Static layout of a run (hashable): ``dt_sample`` the controller's sample period (s),
     ``substeps`` RK4 steps per sample, ``n_blocks`` output intervals of ``save_every``
-    samples each; ``t_final`` the run's length (s)."""
+    samples each; ``t_final`` the run's length (s); ``precision`` the arithmetic
+    (``rlvsim.sim.precision``)."""
 
     dt_sample: float
     substeps: int
     n_blocks: int
     save_every: int
+    precision: str = "float64"
 
     @property
     def t_final(self) -> float:
@@ -418,8 +420,25 @@ def run(loop: ClosedLoop) -> Records:
     """Fly ``loop`` from ``t0`` for ``spec.t_final`` s; its ``Records`` (SI, rad). Traceable
     (``jit``, ``vmap``, ``grad``) unless the loop runs in host-side chunks
     (``chunk_blocks``). Never raises on a diverging run: its ``status`` and ``t_fail`` say
-    what happened and when."""
+    what happened and when.
+
+    A ``float32`` loop (``spec.precision``) called from the host is flown under
+    ``rlvsim.sim.precision.arithmetic`` with its inputs cast to 32 bits, and its records
+    come back widened to float64 NumPy arrays; traced, it is flown in the caller's
+    arithmetic (the campaign kernel sets it)."""
     loop = replace(loop, meta=None)  # not part of the compiled program
+    precision = loop.spec.precision
+    if precision != "float64" and not is_traced(loop):
+        from rlvsim.sim.precision import arithmetic, to_host, to_run
+
+        with arithmetic(precision):
+            flown = _run(to_run(loop, precision))
+        host: Records = to_host(flown)
+        return host
+    return _run(loop)
+
+
+def _run(loop: ClosedLoop) -> Records:
     if not loop.chunk_blocks or loop.chunk_blocks >= loop.spec.n_blocks:
         records: Records = _run_compiled(replace(loop, chunk_blocks=0))
         return records

@@ -65,6 +65,7 @@ def loop_spec(scenario: Scenario, dt_sample: float, what: str = "controller.samp
         substeps=int(round(substeps)),
         n_blocks=int(round(n_blocks)),
         save_every=int(round(save_every)),
+        precision=s.precision,
     )
     steps = spec.n_blocks * spec.save_every * spec.substeps
     if steps > MAX_STEPS_PER_RUN:

@@ -1,0 +1,94 @@
+"""The float32 mode (``rlvsim.sim.precision``, ``simulation.precision``): one program,
+traced in 32 bits, flown from ``rlvsim.simulate`` and from the campaign kernel, its records
+widened on the host; and how far it lies from float64."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rlvsim._pytree import replace
+from rlvsim.scenario import load_scenario
+from rlvsim.sim.closed_loop import _run_compiled
+from rlvsim.sim.precision import arithmetic, to_run
+from rlvsim.sim.prepare import prepare
+from rlvsim.sim.run import simulate
+
+
+@pytest.fixture(scope="module")
+def case2():
+    sc = load_scenario("case2").with_duration(2.0)
+    return sc, simulate(sc, "pid"), simulate(sc.with_precision("float32"), "pid")
+
+
+def test_a_float32_loop_is_a_32_bit_program_and_float64_stays_64_bit():
+    """Traced under ``arithmetic("float32")`` with its inputs cast, the whole run's program
+    holds no 64-bit type: no constant of the code, table or state is left in float64,
+    though the set-up (``prepare``) has traced the same code in float64 before; and the
+    float64 program traced after it holds no 32-bit float."""
+    loop = replace(prepare(load_scenario("case2").with_duration(0.1).with_precision("float32"), "cafhc"), meta=None)
+    with arithmetic("float32"):
+        text = _run_compiled.lower(to_run(loop, "float32")).as_text()
+    assert "f32" in text
+    assert "f64" not in text and "i64" not in text
+    again = _run_compiled.lower(replace(loop, spec=loop.spec._replace(precision="float64"))).as_text()
+    assert "f64" in again and "f32" not in again
+
+
+def test_float32_flies_the_case_as_float64_does_to_its_digits(case2):
+    """Case 2 with PID, 2 s: completed in both; attitude within 1e-3 deg (2 s measured
+    4e-5), altitude within 1 m (0.04), the records widened to float64 on the host."""
+    _, r64, r32 = case2
+    assert r32.status == r64.status == 0
+    ds64, ds32 = r64.dataset, r32.dataset
+    for v in ("roll", "pitch", "yaw", "alpha", "beta"):
+        assert ds32[v].dtype == np.float64
+        diff = float(abs(ds32[v] - ds64[v]).max())
+        assert 0 < diff < 1e-3, (v, diff)  # not the float64 run again, and close to it
+    assert float(abs(ds32["altitude"] - ds64["altitude"]).max()) < 1.0
+
+
+def test_a_float32_campaign_batch_matches_float64_to_its_digits():
+    """The campaign kernel flies the batch in 32 bits and reduces its metrics in 64."""
+    from rlvsim.campaign.kernel import CampaignKernel
+    from rlvsim.campaign.spec import campaign_from_dict
+
+    def kernel(precision):
+        table = {
+            "campaign": {
+                "name": "p",
+                "scenario": "case2_mismatch",
+                "runs": 2,
+                "seed": 1,
+                "controllers": ["pid"],
+                "duration": {"value": 1.0, "unit": "s"},
+                "precision": precision,
+            },
+            "output": {"metrics_start": {"value": 0.5, "unit": "s"}},
+            "dispersion": [
+                {
+                    "target": "vehicle.aero.Cm_alpha",
+                    "mode": "relative",
+                    "distribution": "uniform",
+                    "low": -20.0,
+                    "high": 20.0,
+                    "unit": "percent",
+                }
+            ],
+        }
+        return CampaignKernel(campaign_from_dict(table), "pid")
+
+    draws = np.array([[-0.1], [0.15]])
+    out = {p: kernel(p)(draws, np.arange(2)) for p in ("float64", "float32")}
+    e64, e32 = out["float64"]["error"], out["float32"]["error"]
+    assert e32.dtype == np.float64 and np.all(out["float32"]["status"] == 0)
+    assert 0 < np.max(np.abs(e32 - e64)) < np.radians(1e-3)
+    for k, v in out["float64"]["metrics"].items():
+        np.testing.assert_allclose(out["float32"]["metrics"][k], v, rtol=1e-2, atol=1e-6, err_msg=k)
+
+
+def test_an_unknown_precision_is_refused_with_the_allowed_ones():
+    from rlvsim.config import InputError
+
+    with pytest.raises(InputError, match="allowed: float64, float32"):
+        load_scenario("case2").with_precision("float16")
