@@ -474,7 +474,8 @@ def test_rlvsim_tune_writes_the_tuned_section_that_compare_reproduces_and_resume
     assert set(conv["method"]) == {"adam", "lbfgs", "slsqp", "nelder-mead"}
     assert conv.groupby("method")["simulation"].max().max() <= 3
     held = pd.read_csv(out / "heldout.csv")
-    assert set(held["run"]) == {2, 3} and set(held["gains"]) == {"shipped", "tuned"}  # runs tuning never saw
+    assert set(held["run"]) == {2, 3}  # runs tuning never saw
+    assert set(held["gains"]) == {"shipped", "tuned", "best of lbfgs", "best of slsqp", "best of nelder-mead"}
     section_text = (out / "pid.toml").read_text()
     assert "rlvsim tune" in section_text and 'unit = "rad/s"' in section_text
     cmp_out = tmp_path / "cmp"
@@ -507,6 +508,12 @@ def test_rlvsim_tune_writes_the_tuned_section_that_compare_reproduces_and_resume
     assert resumed.exit_code == 0, resumed.output
     assert pd.read_csv(out / "convergence.csv").equals(conv)
     assert (out / "pid.toml").read_text().splitlines()[2:] == section_text.splitlines()[2:]
+    judged = CliRunner().invoke(app, [*args, "--heldout-first", "4"])  # the same tuning judged on runs 4, 5
+    assert judged.exit_code == 0, judged.output
+    assert pd.read_csv(out / "convergence.csv").equals(conv)  # nothing tuned again
+    assert set(pd.read_csv(out / "heldout.csv")["run"]) == {4, 5}
+    refused = CliRunner().invoke(app, [*args, "--heldout-first", "1"])  # a run that tuning flew
+    assert refused.exit_code == 2 and "--heldout-first" in refused.output
     changed = [*args[:9], "4", *args[10:]]  # --iterations 4: another configuration in the same folder
     assert changed[8] == "--iterations"
     other = CliRunner().invoke(app, changed)

@@ -130,6 +130,11 @@ def run_command(
         "--controller-params",
         help="TOML file with the controller's parameters, instead of the scenario's controllers.NAME table.",
     ),
+    precision: str | None = typer.Option(
+        None,
+        "--precision",
+        help="The flight's arithmetic: float64 or float32 (default: the scenario's; docs/precision.md).",
+    ),
     out: Path = typer.Option(Path("results"), "--out", "-o", help="Output folder."),
 ):
     """Simulate a scenario; write OUT/<scenario>_<controller>.nc and, closed loop, its plot (.png)."""
@@ -138,6 +143,8 @@ def run_command(
 
     try:
         sc = load_scenario(scenario)
+        if precision is not None:
+            sc = sc.with_precision(precision)
         if controller != "none" and not sc.has_reference and sc.spec.open_loop is not None:
             controller = "none"
         with console.status(f"simulating {sc.name} with {controller} ..."):
@@ -422,9 +429,15 @@ def tune_command(
     ),
     runs: int = typer.Option(4, "--runs", help="Dispersed runs per scenario that tuning flies (campaign runs 0..N-1)."),
     heldout: int = typer.Option(16, "--heldout", help="Held-out runs per scenario that judge the result (runs N..)."),
+    heldout_first: int | None = typer.Option(
+        None,
+        "--heldout-first",
+        help="The first held-out run (default: --runs, the first run tuning did not fly); a rerun in the same "
+        "folder may change it and --heldout: it judges the same tuning on other runs.",
+    ),
     iterations: int = typer.Option(30, "--iterations", help="Budget of simulations of every method."),
     method: str = typer.Option(
-        "lbfgs", "--method", help="The method whose result is written: lbfgs, adam, slsqp, nelder-mead."
+        "adam", "--method", help="The method whose result is written: adam, lbfgs, slsqp, nelder-mead."
     ),
     references: bool = typer.Option(
         True, "--references/--no-references", help="Also run the other methods at the same budget, for comparison."
@@ -466,6 +479,7 @@ def tune_command(
                 iterations=iterations,
                 runs=runs,
                 heldout=heldout,
+                heldout_first=heldout_first,
                 dispersion=dispersion,
                 seed=seed,
                 metrics_start=t_start,

@@ -220,6 +220,7 @@ def result_of(loop: ClosedLoop, records: Records) -> SimulationResult:
         "status_description": status.description,
         "integrator": INTEGRATOR,
         "step_s": m.step_s,
+        "precision": loop.spec.precision,
     }
     if m.duration_s is not None:
         attrs["duration_s"] = m.duration_s

@@ -11,8 +11,10 @@
 - ``convergence.csv`` and ``convergence.png``: every method's cost and best cost against
   its simulations, gradients and wall time;
 - ``heldout.csv`` and ``heldout.md``: the cost and its terms on held-out runs (campaign
-  runs ``runs .. runs + heldout - 1``, which tuning never saw), shipped gains against
-  tuned, run by run and their mean;
+  runs ``heldout_first .. heldout_first + heldout - 1``, by default from ``runs`` on:
+  runs tuning never saw), run by run and their
+  mean, for the shipped gains, the tuned ones (``tuned``: the section written) and each
+  reference method's best (``best of METHOD``);
 - ``nominal.csv``: the workbench's standard metrics (``rlvsim compare``) of each scenario
   as given, undispersed, flown with the tuned section from ``NAME.toml``: what
   ``rlvsim compare SCENARIO --controllers NAME --controller-params NAME=out/NAME.toml``
@@ -138,10 +140,11 @@ def tune(
     controller: str,
     out: str | Path,
     params: Sequence[str] | None = None,
-    method: str = "lbfgs",
+    method: str = "adam",
     iterations: int = 30,
     runs: int = 4,
     heldout: int = 16,
+    heldout_first: int | None = None,
     dispersion: Any = None,
     seed: int = 20261224,
     weights: Mapping[str, float] | None = None,
@@ -162,7 +165,13 @@ def tune(
 
     if method not in METHODS:
         raise InputError(f"tune: --method {method!r}; allowed: {', '.join(METHODS)}")
-    for name, value, low in (("iterations", iterations, 1), ("runs", runs, 1), ("heldout", heldout, 1)):
+    first_held = runs if heldout_first is None else heldout_first
+    for name, value, low in (
+        ("iterations", iterations, 1),
+        ("runs", runs, 1),
+        ("heldout", heldout, 1),
+        ("heldout-first", first_held, runs),
+    ):
         if not (isinstance(value, int) and value >= low):
             raise InputError(f"tune: --{name} {value!r}; allowed: a whole number >= {low}")
     out = Path(out)
@@ -174,7 +183,6 @@ def tune(
         "params": list(params) if params is not None else None,
         "iterations": iterations,
         "runs": runs,
-        "heldout": heldout,
         # as given (a shipped name stays a name), so that the folder resumes from any checkout
         "dispersion": str(dispersion) if dispersion is not None else DEFAULT_DISPERSION,
         "seed": seed,
@@ -184,16 +192,19 @@ def tune(
         "learning_rate": learning_rate,
         "gradient": gradient,
     }
+    judging = {"heldout": heldout, "heldout_first": first_held}
     cfg_path = out / "tune.json"
     if cfg_path.exists():
-        old = json.loads(cfg_path.read_text())
+        # the tuning must be the same; the judging (which held-out runs) may change: the
+        # methods then resume at their budget and only the held-out runs are flown
+        old = {k: v for k, v in json.loads(cfg_path.read_text()).items() if k not in judging}
         if old != config:
             diff = sorted(k for k in config if old.get(k) != config[k])
             raise InputError(
                 f"{out}: holds a tuning of another configuration ({', '.join(diff)} differ); "
                 "allowed: the same command to resume it, or another --out"
             )
-    cfg_path.write_text(json.dumps(config, indent=2))
+    cfg_path.write_text(json.dumps({**config, **judging}, indent=2))
     common = dict(
         params=params,
         dispersion=source,
@@ -253,12 +264,15 @@ def tune(
     _write_section(toml_path, name, section, command or " ".join(shlex.quote(a) for a in sys.argv))
     files.append(toml_path)
     # held-out runs: campaign runs the tuning never saw, shipped gains against tuned
-    held = TuningProblem(scenarios, controller, runs=heldout, first_run=runs, **common)
+    held = TuningProblem(scenarios, controller, runs=heldout, first_run=first_held, **common)
     if progress is not None:
         progress("held-out runs", done, total)
-    table = pd.DataFrame(
-        _heldout_rows(held, "shipped", held.initial()) + _heldout_rows(held, "tuned", states[method].best_z)
-    )
+    # the section written ("tuned", the best of ``method``) and, beside it, every other
+    # method's best at the same budget: the held-out runs judge them all alike
+    rows = _heldout_rows(held, "shipped", held.initial()) + _heldout_rows(held, "tuned", states[method].best_z)
+    for m in methods[1:]:
+        rows += _heldout_rows(held, f"best of {m}", states[m].best_z)
+    table = pd.DataFrame(rows)
     table.to_csv(out / "heldout.csv", index=False)
     mean = table.groupby(["scenario", "gains"], sort=False)[["cost", *TERMS]].mean()
     failed = table.assign(failed=table["status"] != 0).groupby(["scenario", "gains"], sort=False)["failed"].sum()
@@ -266,7 +280,7 @@ def tune(
 
     summary = mean.assign(failed_runs=failed).reset_index()
     (out / "heldout.md").write_text(
-        f"# {name}: the mean over held-out runs {runs}..{runs + heldout - 1} (tuning flew runs "
+        f"# {name}: the mean over held-out runs {first_held}..{first_held + heldout - 1} (tuning flew runs "
         f"0..{runs - 1}), shipped and tuned gains\n\n" + to_markdown(summary)
     )
     files += [out / "heldout.csv", out / "heldout.md"]
