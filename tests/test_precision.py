@@ -92,3 +92,22 @@ def test_an_unknown_precision_is_refused_with_the_allowed_ones():
 
     with pytest.raises(InputError, match="allowed: float64, float32"):
         load_scenario("case2").with_precision("float16")
+
+
+def test_float32_on_a_round_earth_is_refused_naming_the_field_and_the_reason(tmp_path):
+    """A round Earth's inertial position has a 32-bit resolution of 0.5 m (docs/precision.md:
+    the NESC cases end hundreds of feet off): refused in a file and from the command line."""
+    from rlvsim.config import InputError, load_toml
+    from rlvsim.scenario import resolve_scenario_path, scenario_from_dict
+
+    path = resolve_scenario_path("nesc_case_01")
+    data = load_toml(path)
+    with pytest.raises(InputError, match=r'simulation.precision: "float32" is refused with earth.model = "wgs84"'):
+        scenario_from_dict(
+            {**data, "simulation": {**data["simulation"], "precision": "float32"}},
+            base_dir=path.parent,
+            source="f.toml",
+        )
+    with pytest.raises(InputError, match='allowed: precision = "float64", or earth.model = "flat"'):
+        load_scenario("nesc_case_01").with_precision("float32")
+    assert load_scenario("case2").with_precision("float32").spec.simulation.precision == "float32"  # flat: allowed

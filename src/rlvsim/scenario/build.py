@@ -256,11 +256,13 @@ class Scenario:
     def with_precision(self, precision: str) -> Scenario:
         """The scenario flown in ``precision`` (``float64`` or ``float32``:
         ``simulation.precision``)."""
-        from rlvsim.config import InputError
-        from rlvsim.sim.precision import PRECISIONS
+        from rlvsim.scenario.schema import PRECISIONS, float32_refusal
 
         if precision not in PRECISIONS:
             raise InputError(f"{self.source}: --precision {precision!r}; allowed: {', '.join(PRECISIONS)}")
+        problem = float32_refusal(self.spec.earth.model) if precision == "float32" else None
+        if problem:
+            raise InputError(f"{self.source}: {problem}")
         new_sim = self.spec.simulation.model_copy(update={"precision": precision})
         spec = self.spec.model_copy(update={"simulation": new_sim})
         return Scenario(spec, base_dir=self.base_dir, source=self.source, aliased=self.aliased)

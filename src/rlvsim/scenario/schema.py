@@ -330,6 +330,28 @@ def timing_problems(
     return problems
 
 
+#: the arithmetic a run can be flown in (``rlvsim.sim.precision``)
+PRECISIONS = ("float64", "float32")
+
+
+def float32_refusal(earth_model: str) -> str | None:
+    """Why ``simulation.precision = "float32"`` is refused with ``earth_model``, or None.
+
+    A round Earth's inertial position is about 6.4e6 m from its centre, where a 32-bit
+    number resolves 0.5 m: a step's displacement below that is lost, and one of a few
+    metres is rounded by a tenth. Flown in float32, NESC check cases 1-16 (WGS-84) end
+    up to 2,900 ft off in altitude after 30 s (docs/precision.md). On the flat Earth the
+    position is measured from the scenario's origin, a few kilometres at most."""
+    if earth_model == "flat":
+        return None
+    return (
+        f'simulation.precision: "float32" is refused with earth.model = "{earth_model}": the inertial '
+        "position (6.4e6 m from the Earth's centre) has a 32-bit resolution of 0.5 m, below a step's "
+        "displacement (NESC cases in float32: hundreds of feet of altitude off in 30 s; docs/precision.md); "
+        'allowed: precision = "float64", or earth.model = "flat"'
+    )
+
+
 class ScenarioFile(Strict):
     scenario: ScenarioInfo
     earth: EarthSection = EarthSection()
@@ -351,6 +373,14 @@ class ScenarioFile(Strict):
     reference: ReferenceSection | None = None
     #: ``[controllers.<name>]``: each controller's own parameters (validated by that controller)
     controllers: dict[str, dict] | None = None
+
+    @model_validator(mode="after")
+    def _float32_on_a_flat_earth(self):
+        if self.simulation.precision == "float32":
+            problem = float32_refusal(self.earth.model)
+            if problem:
+                raise ValueError(problem)
+        return self
 
     @model_validator(mode="after")
     def _one_reference(self):

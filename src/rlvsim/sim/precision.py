@@ -23,7 +23,9 @@ from typing import Any
 import jax
 import numpy as np
 
-PRECISIONS = ("float64", "float32")
+from rlvsim.scenario.schema import PRECISIONS
+
+__all__ = ["PRECISIONS", "arithmetic", "to_run", "to_host"]
 _depth = 0  # float32 contexts entered, nested
 
 

@@ -110,22 +110,19 @@ CHUNK_BLOCKS = 100
 RATE_CONVENTIONS = ("air_mass", "ned")
 
 
-def case_scenario(case, rates: str = "air_mass", precision: str = "float64"):
+def case_scenario(case, rates: str = "air_mass"):
     """The shipped scenario of NESC case ``case``; ``rates="ned"`` feeds the aerodynamic
-    model the body rates relative to local NED (``[simulation] aerodynamic_rates``);
-    ``precision`` the flight's arithmetic (``[simulation] precision``)."""
+    model the body rates relative to local NED (``[simulation] aerodynamic_rates``)."""
     if rates not in RATE_CONVENTIONS:
         raise ValueError(f"rates: {rates!r}; allowed: {', '.join(RATE_CONVENTIONS)}")
     path = resolve_scenario_path(case_name(case))
     data = load_toml(path)
     if rates != "air_mass":
         data["simulation"] = {**data["simulation"], "aerodynamic_rates": rates}
-    if precision != "float64":
-        data["simulation"] = {**data["simulation"], "precision": precision}
     return scenario_from_dict(data, base_dir=path.parent, source=str(path))
 
 
-def run_case(case, rates: str = "air_mass", precision: str = "float64") -> pd.DataFrame:
+def run_case(case, rates: str = "air_mass") -> pd.DataFrame:
     """Fly NESC case ``case`` and return its NESC-format history: through the one closed
     loop, with the case's DAVE-ML controller (``[controllers.daveml]``) in chunks, or open
     loop. ``rates``: the convention of the body rates fed to the aerodynamics and the
@@ -134,7 +131,7 @@ def run_case(case, rates: str = "air_mass", precision: str = "float64") -> pd.Da
     from rlvsim.sim.prepare import prepare
     from rlvsim.sim.result import result_of
 
-    scenario = case_scenario(case, rates, precision)
+    scenario = case_scenario(case, rates)
     if scenario.controller_section("daveml") is not None:
         loop = prepare(scenario, "daveml", chunk_blocks=CHUNK_BLOCKS)
         assert loop.meta is not None  # prepare describes the run
@@ -162,10 +159,8 @@ def write_case_csv(frame: pd.DataFrame, case, out_dir: str | Path) -> Path:
     return path
 
 
-def verify_case(
-    case, out_dir: str | Path | None = None, rates: str = "air_mass", precision: str = "float64"
-) -> list[VariableComparison]:
-    frame = run_case(case, rates, precision)
+def verify_case(case, out_dir: str | Path | None = None, rates: str = "air_mass") -> list[VariableComparison]:
+    frame = run_case(case, rates)
     if out_dir is not None:
         write_case_csv(frame, case, out_dir)
     return compare_to_reference(case, frame)
