@@ -1,6 +1,7 @@
 """float32 against float64 (docs/precision.md): how many digits each flight keeps.
 
     python -m benchmarks.precision_accuracy [--json FILE] [--quick]
+    python -m benchmarks.precision_accuracy --markdown FILE    # docs/precision.md's tables
 
 1. NASA's NESC check cases 1-16 (round rotating WGS-84 Earth), each flown in both
    arithmetics: the number of variables within the NASA tools' spread, and the largest
@@ -51,14 +52,17 @@ def nesc_cases(cases) -> dict:
                 row.update(within=sum(c.passed for c in comps), compared=len(comps))
                 frames[precision, case_key(case)] = frame
             out.setdefault(case_key(case), {})[precision] = row
+    from rlvsim.verify.reference import ANGLE_VARIABLES, wrap_deg
+
     for key, rows in out.items():
         a, b = frames.get(("float64", key)), frames.get(("float32", key))
         if a is not None and b is not None:
-            rows["max_abs_difference"] = {
-                c: float(np.nanmax(np.abs(b[c].to_numpy() - a[c].to_numpy())))
-                for c in a.columns
-                if c in b.columns and np.issubdtype(a[c].dtype, np.number)
-            }
+            diff = {}
+            for c in a.columns:
+                if c in b.columns and np.issubdtype(a[c].dtype, np.number):
+                    d = b[c].to_numpy() - a[c].to_numpy()
+                    diff[c] = float(np.nanmax(np.abs(wrap_deg(d) if c in ANGLE_VARIABLES else d)))
+            rows["max_abs_difference"] = diff
     return out
 
 
@@ -84,11 +88,48 @@ def paper_metrics(duration: float | None = None) -> list[dict]:
     return rows
 
 
+def markdown(result: dict) -> str:
+    """The tables of docs/precision.md from a result of this script."""
+    # pitch and roll: no wrap through +-180 deg in these cases (yaw and longitude do, in case 16)
+    pick = (
+        "altitudeMsl_ft",
+        "eulerAngle_deg_Pitch",
+        "eulerAngle_deg_Roll",
+        "bodyAngularRateWrtEi_deg_s",
+        "trueAirspeed_nmi_h",
+    )
+    lines = [
+        "| case | within the NASA tools' spread, float64 | float32 | of | altitude (ft) | pitch (deg) | roll (deg) "
+        "| body rates (deg/s) | true airspeed (kt) |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for case, rows in result["nesc"].items():
+        a, b = rows["float64"], rows["float32"]
+        d = rows.get("max_abs_difference", {})
+        worst = [max((v for c, v in d.items() if c.startswith(name)), default=float("nan")) for name in pick]
+        lines.append(
+            f"| {case} | {a.get('within', a['status'])} | {b.get('within', b['status'])} | {a.get('compared', '')} | "
+            + " | ".join(f"{w:.3g}" for w in worst)
+            + " |"
+        )
+    lines += ["", "| scenario | metric | largest relative difference, float32 against float64 |", "|---|---|---:|"]
+    for r in result["paper"]:
+        lines.append(f"| {r['scenario']} | {r['metric']} | {r['max_relative_difference']:.2g} |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", help="write the results here")
     ap.add_argument("--quick", action="store_true", help="two NESC cases and 3-s paper runs")
+    ap.add_argument(
+        "--markdown", metavar="FILE", help="print docs/precision.md's tables from a result file; fly nothing"
+    )
     args = ap.parse_args(argv)
+    if args.markdown:
+        with open(args.markdown) as f:
+            sys.stdout.write(markdown(json.load(f)) + "\n")
+        return 0
     from rlvsim.verify.reference import ALL_CASES
 
     result = {

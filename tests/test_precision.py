@@ -111,3 +111,19 @@ def test_float32_on_a_round_earth_is_refused_naming_the_field_and_the_reason(tmp
     with pytest.raises(InputError, match='allowed: precision = "float64", or earth.model = "flat"'):
         load_scenario("nesc_case_01").with_precision("float32")
     assert load_scenario("case2").with_precision("float32").spec.simulation.precision == "float32"  # flat: allowed
+
+
+def test_the_pages_accuracy_tables_are_the_measurement_on_record():
+    """docs/precision.md's tables are ``python -m benchmarks.precision_accuracy --markdown``
+    of the result it cites (benchmarks/results/precision.json)."""
+    import json
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    if str(root) not in sys.path:
+        sys.path.insert(0, str(root))
+    from benchmarks.precision_accuracy import markdown
+
+    result = json.loads((root / "benchmarks" / "results" / "precision.json").read_text())
+    assert markdown(result) in (root / "docs" / "precision.md").read_text()
