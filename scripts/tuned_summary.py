@@ -31,7 +31,8 @@ def _g(x: float) -> str:
 
 
 def folders(root: Path) -> list[Path]:
-    found = {p.name: p for p in sorted(root.iterdir()) if (p / "tune.json").is_file()}
+    done = ("tune.json", "heldout.csv", "convergence.csv")  # a folder whose command has finished
+    found = {p.name: p for p in sorted(root.iterdir()) if all((p / f).is_file() for f in done)}
     return [found[n] for n in ORDER if n in found] + [p for n, p in found.items() if n not in ORDER]
 
 
@@ -52,17 +53,19 @@ def coordinates_and_mode(cfg: dict) -> tuple[int, str]:
 def heldout_table(root: Path) -> str:
     lines = [
         "| controller | gradient | coordinates | held-out cost, shipped | tuned | ratio "
-        "| failed runs, shipped / tuned |",
-        "|---|---|---:|---:|---:|---:|---:|",
+        "| worst held-out run, shipped / tuned | failed runs, shipped / tuned |",
+        "|---|---|---:|---:|---:|---:|---:|---:|",
     ]
     for d in folders(root):
         n, mode = coordinates_and_mode(json.loads((d / "tune.json").read_text()))
         held = pd.read_csv(d / "heldout.csv")
         mean = held.groupby("gains")["cost"].mean()
+        worst = held.groupby("gains")["cost"].max()
         failed = held.assign(f=held["status"] != 0).groupby("gains")["f"].sum()
         lines.append(
             f"| {d.name} | {mode} | {n} | {_g(mean['shipped'])} | "
             f"{_g(mean['tuned'])} | {_g(mean['tuned'] / mean['shipped'])} | "
+            f"{_g(worst['shipped'])} / {_g(worst['tuned'])} | "
             f"{int(failed['shipped'])} / {int(failed['tuned'])} |"
         )
     return "\n".join(lines)
@@ -70,16 +73,20 @@ def heldout_table(root: Path) -> str:
 
 def methods_table(root: Path) -> str:
     lines = [
-        "| controller | method | simulations | gradients | wall time (s) | best training cost |",
-        "|---|---|---:|---:|---:|---:|",
+        "| controller | method | simulations | gradients | wall time (s) | best training cost | its held-out cost |",
+        "|---|---|---:|---:|---:|---:|---:|",
     ]
     for d in folders(root):
         conv = pd.read_csv(d / "convergence.csv")
+        held = pd.read_csv(d / "heldout.csv").groupby("gains")["cost"].mean()
+        written = conv["method"].iloc[0]  # the section's method runs first
         for method, h in conv.groupby("method", sort=False):
             last = h.iloc[-1]
+            label = "tuned" if method == written else f"best of {method}"
             lines.append(
-                f"| {d.name} | {method} | {int(last['simulation'])} | {int(last['gradients'])} | "
-                f"{last['wall_s']:.0f} | {_g(last['best_cost'])} |"
+                f"| {d.name} | {method}{' (written)' if method == written else ''} | {int(last['simulation'])} | "
+                f"{int(last['gradients'])} | {last['wall_s']:.0f} | {_g(last['best_cost'])} | "
+                f"{_g(held[label]) if label in held else '-'} |"
             )
     return "\n".join(lines)
 
