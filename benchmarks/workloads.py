@@ -299,25 +299,25 @@ def gradient_horizon(
         sizes = [int(np.size(leaves[i])) for i in floating]
         x0 = jnp.concatenate([jnp.ravel(jnp.asarray(leaves[i], dtype=float)) for i in floating])
 
-        def of_vector(loop, x):
+        def of_vector(loop, leaves=leaves, tree=tree, floating=floating, sizes=sizes):
             """The loop's cost as a function of the vector of its controller's numbers."""
             cost = _tracking_cost(loop)
 
-            def f(x):
+            def of_x(x):
                 new, k = list(leaves), 0
                 for i, n in zip(floating, sizes, strict=True):
                     new[i] = x[k : k + n].reshape(np.shape(leaves[i]))
                     k += n
                 return cost(jax.tree_util.tree_unflatten(tree, new))
 
-            return f
+            return of_x
 
         plain = replace(base, checkpoint=False)
-        fwd, fwd_compile, fwd_run, _ = timed(of_vector(plain, x0), x0)
+        fwd, fwd_compile, fwd_run, _ = timed(of_vector(plain), x0)
         variants = [("reverse", True), *([("reverse", False)] if horizon <= plain_up_to_s else []), ("forward", False)]
         for mode, checkpoint in variants:
-            f = of_vector(replace(base, checkpoint=checkpoint), x0)
-            grad_f = jax.grad(f) if mode == "reverse" else jax.jacfwd(f)
+            cost_x = of_vector(replace(base, checkpoint=checkpoint))
+            grad_f = jax.grad(cost_x) if mode == "reverse" else jax.jacfwd(cost_x)
             grad, compile_s, run_s, g = timed(grad_f, x0)
             rows.append(
                 {
