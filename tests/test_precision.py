@@ -138,3 +138,17 @@ def test_the_pages_accuracy_tables_are_the_measurement_on_record():
 
     result = json.loads((root / "benchmarks" / "results" / "precision.json").read_text())
     assert markdown(result) in (root / "docs" / "precision.md").read_text()
+
+
+def test_a_campaign_takes_its_precision_from_the_file_or_the_command_line():
+    """``[campaign] precision`` (here given as ``rlvsim campaign run --precision`` gives it)
+    sets the runs' arithmetic; an unknown one names the field and the allowed values."""
+    from rlvsim.campaign.spec import load_campaign
+    from rlvsim.config import InputError
+
+    assert load_campaign("case2_dispersed").scenario.spec.simulation.precision == "float64"
+    camp = load_campaign("case2_dispersed", runs=2, precision="float32")
+    assert camp.scenario.spec.simulation.precision == "float32"
+    assert camp.raw["campaign"]["precision"] == "float32"  # what the workers receive
+    with pytest.raises(InputError, match=r"campaign\.precision"):
+        load_campaign("case2_dispersed", precision="float16")

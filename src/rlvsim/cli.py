@@ -805,13 +805,18 @@ def campaign_run(
     chunk_size: int | None = typer.Option(None, "--chunk-size", help="Runs per vmapped chunk (default: the file's)."),
     scheduler: str | None = typer.Option(None, "--scheduler", help="Address of an existing Dask scheduler."),
     metrics_only: bool = typer.Option(False, "--metrics-only", help="Store no histories, whatever the file says."),
+    precision: str | None = typer.Option(
+        None,
+        "--precision",
+        help="The runs' arithmetic: float64 or float32 (overrides campaign.precision; docs/precision.md).",
+    ),
 ):
     """Run a dispersion campaign into a Zarr store; rerun the same command to resume it."""
     from rlvsim.campaign.execute import run_campaign
     from rlvsim.campaign.spec import load_campaign
 
     try:
-        campaign = load_campaign(file, runs=runs, metrics_only=metrics_only)
+        campaign = load_campaign(file, runs=runs, metrics_only=metrics_only, precision=precision)
         console.print(
             f"campaign {campaign.name}: {campaign.runs} runs x {len(campaign.controllers)} controller(s) "
             f"of {campaign.scenario.name}, {len(campaign.draws)} draws per run"

@@ -666,12 +666,17 @@ def resolve_campaign_path(name_or_path: str | Path) -> Path:
     return resolve_shipped(name_or_path, ("campaigns",), "campaign")
 
 
-def load_campaign(name_or_path: str | Path, runs: int | None = None, metrics_only: bool = False) -> Campaign:
+def load_campaign(
+    name_or_path: str | Path, runs: int | None = None, metrics_only: bool = False, precision: str | None = None
+) -> Campaign:
     """Load and check a campaign file (a path, or a shipped name such as ``case2_dispersed``).
 
-    ``runs`` overrides the file's number of runs; ``metrics_only`` drops its histories."""
+    ``runs`` overrides the file's number of runs; ``metrics_only`` drops its histories;
+    ``precision`` overrides ``campaign.precision`` (validated as the file's would be)."""
     path = resolve_campaign_path(name_or_path)
     data = load_toml(path)
     if metrics_only and isinstance(data.get("output"), dict):
         data = {**data, "output": {k: v for k, v in data["output"].items() if k != "history_interval"}}
+    if precision is not None and isinstance(data.get("campaign"), dict):
+        data = {**data, "campaign": {**data["campaign"], "precision": precision}}
     return campaign_from_dict(data, base_dir=path.parent.resolve(), source=str(path), runs=runs)
