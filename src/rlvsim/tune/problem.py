@@ -319,7 +319,7 @@ class TuningProblem:
     def value_and_grad(self, z: Any) -> tuple[Any, Any]:
         """The cost at ``z`` and its gradient, by ``self.gradient``'s mode: ``forward``
         flies each run once carrying one tangent per coordinate of ``z`` (``jax.jacfwd``;
-        no checkpoints: its memory does not grow with the horizon), ``reverse`` flies it
+        no residuals stored: its memory grows only with the records' tangents), ``reverse`` flies it
         and its adjoint (``jax.grad`` through the checkpointed loop). The two agree to
         rounding (tests/test_tune.py)."""
         if self.gradient == "reverse":
