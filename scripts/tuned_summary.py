@@ -1,6 +1,6 @@
 """The tables of ``tuned/``: each tuned controller's held-out cost before and after, and
 every method's result at the one budget, printed as Markdown from the files that
-``rlvsim tune`` wrote (``heldout.csv``, ``convergence.csv``, ``tune.json``).
+``rlvsim tune`` wrote (``heldout.csv``, ``convergence.csv``, ``timing.json``).
 
     python scripts/tuned_summary.py [tuned/case2_mismatch]          # print the tables
     python scripts/tuned_summary.py --check docs/tuning.md          # the page shows them
@@ -31,23 +31,9 @@ def _g(x: float) -> str:
 
 
 def folders(root: Path) -> list[Path]:
-    done = ("tune.json", "heldout.csv", "convergence.csv")  # a folder whose command has finished
+    done = ("tune.json", "timing.json", "heldout.csv", "convergence.csv")  # a folder whose command has finished
     found = {p.name: p for p in sorted(root.iterdir()) if all((p / f).is_file() for f in done)}
     return [found[n] for n in ORDER if n in found] + [p for n, p in found.items() if n not in ORDER]
-
-
-def coordinates_and_mode(cfg: dict) -> tuple[int, str]:
-    """The number of coordinates tuned and the gradient's mode, as ``TuningProblem`` sets them."""
-    from rlvsim.control.registry import resolve
-    from rlvsim.control.tunable import controller_tunables
-    from rlvsim.tune.problem import FORWARD_UP_TO
-
-    fields = controller_tunables(resolve(cfg["controller"]))
-    if cfg.get("params"):
-        fields = [f for f in fields if f.name in cfg["params"]]
-    n = sum(f.size or 1 for f in fields)
-    mode = cfg.get("gradient", "auto")
-    return n, ("forward" if n <= FORWARD_UP_TO else "reverse") if mode == "auto" else mode
 
 
 def heldout_table(root: Path) -> str:
@@ -57,7 +43,8 @@ def heldout_table(root: Path) -> str:
         "|---|---|---:|---:|---:|---:|---:|---:|",
     ]
     for d in folders(root):
-        n, mode = coordinates_and_mode(json.loads((d / "tune.json").read_text()))
+        timing = json.loads((d / "timing.json").read_text())  # as the tuning set them
+        n, mode = timing["coordinates"], timing["gradient_mode"]
         held = pd.read_csv(d / "heldout.csv")
         mean = held.groupby("gains")["cost"].mean()
         worst = held.groupby("gains")["cost"].max()

@@ -88,8 +88,10 @@ def compare(
     out = Path(out) if out is not None else None
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
+    from rlvsim.control.registry import labelled as flies
+
     params = dict(params or {})
-    labelled = {ctrl: _labelled(ctrl, params) for ctrl in controllers}
+    labelled = {ctrl: flies(ctrl, params) for ctrl in controllers}
     for sc in loaded:
         runs[sc.name] = {}
         for ctrl in controllers:
@@ -109,25 +111,6 @@ def compare(
             progress("figures and report")
         files += write_outputs(metrics, runs, out)
     return Comparison(metrics=metrics, runs=runs, files=tuple(files))
-
-
-def _labelled(ctrl: str, params: Mapping[str, Any]) -> str:
-    """The controller to fly for ``ctrl`` as given in the list: ``NAME@TAG`` is NAME flown
-    with the parameters given for ``NAME@TAG`` (a tuned section beside the shipped gains,
-    as ``rlvsim evaluate`` labels it); anything else is flown as it is."""
-    from rlvsim.config import InputError
-
-    if "@" not in ctrl:
-        return ctrl
-    name, tag = ctrl.rsplit("@", 1)
-    if not name or not tag or "/" in tag or ":" in tag:
-        return ctrl
-    if ctrl not in params:
-        raise InputError(
-            f"--controllers: {ctrl!r} labels {name!r} with other parameters; allowed: give them with "
-            f"--controller-params {ctrl}=FILE"
-        )
-    return name
 
 
 def _markdown(metrics) -> str:

@@ -580,7 +580,9 @@ class Campaign:
     def controller_name(self, label: str) -> str:
         """The controller a label of ``controllers`` flies (``NAME@TAG`` of
         ``controller_params`` -> ``NAME``; any other label is the controller)."""
-        return label.rsplit("@", 1)[0] if label in self.spec.campaign.controller_params else label
+        from rlvsim.control.registry import labelled
+
+        return labelled(label, self.spec.campaign.controller_params)
 
     def parameters_of(self, label: str):
         """The parameter file a label flies with (``controller_params``), or None: its

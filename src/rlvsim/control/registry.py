@@ -64,6 +64,13 @@ def controller_names() -> tuple[str, ...]:
     return ("none", *controllers())
 
 
+def labelled(label: str, params) -> str:
+    """The controller a label flies: ``NAME@TAG`` given in ``params`` (a tuned section
+    beside the shipped gains, as ``rlvsim evaluate`` and ``rlvsim compare`` label it)
+    flies ``NAME``; any other label is the controller itself."""
+    return label.rsplit("@", 1)[0] if label in params else label
+
+
 def is_file_spec(spec: str) -> bool:
     return ":" in spec and spec.rsplit(":", 1)[0].endswith(".py")
 
