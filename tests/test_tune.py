@@ -449,6 +449,8 @@ def test_rlvsim_tune_writes_the_tuned_section_that_compare_reproduces_and_resume
     3 simulations per method) writes every file; the tuned section, given to ``rlvsim
     compare``, reproduces the command's nominal metrics; the same command again resumes:
     every method is at its budget, nothing is flown again, the section is the same."""
+    import json
+
     import pandas as pd
     from typer.testing import CliRunner
 
@@ -468,8 +470,12 @@ def test_rlvsim_tune_writes_the_tuned_section_that_compare_reproduces_and_resume
         "heldout.md",
         "nominal.csv",
         "tune.json",
+        "timing.json",
     ):
         assert (out / f).is_file(), f
+    timing = json.loads((out / "timing.json").read_text())
+    assert (timing["gradient_mode"], timing["coordinates"]) == ("forward", 9)
+    assert timing["gradient_first_call_s"] > 0 and timing["cost_first_call_s"] > 0
     conv = pd.read_csv(out / "convergence.csv")
     assert set(conv["method"]) == {"adam", "lbfgs", "slsqp", "nelder-mead"}
     assert conv.groupby("method")["simulation"].max().max() <= 3
