@@ -120,6 +120,16 @@ WORKLOADS: tuple[Workload, ...] = (
         timeout_s=3600.0,
     ),
     Workload(
+        "campaign_alongside",
+        "case 2, CAFHC and PID: batched runs per minute per core against an older version installed "
+        "alongside (--alongside DIR), side by side; this version also in float32",
+        "campaign_alongside",
+        {"batch_sizes": (16, 64, 256, 1024), "duration_s": 0.2, "repeats": 2, "rounds": 2},
+        {"batch_sizes": (64,), "duration_s": 0.05, "repeats": 1, "rounds": 1},
+        {"batch_sizes": (2,), "duration_s": 0.02, "repeats": 1, "rounds": 1, "controllers": ("pid",)},
+        timeout_s=7200.0,
+    ),
+    Workload(
         "campaign_both_cores",
         "case 2 dispersed campaign on 2 local Dask workers (rlvsim campaign), metrics only",
         "campaign_both_cores",
@@ -337,6 +347,138 @@ def add_ratios(records: list[dict]) -> None:
             peer["ratio_to_rlvsim"] = peer["samples_per_s"] / warm["samples_per_s"]
 
 
+# ----------------------------------------------------------------------------- against a recorded baseline
+#: where ``--record-baseline`` writes the report and ``--baseline`` reads it by default
+BASELINE_REPORT = REPO_ROOT / "benchmarks" / "results" / "baseline.json"
+#: the fields that tell the rows of a list of results apart (a batch, a horizon, a case)
+_ROW_KEYS = (
+    "name",
+    "scenario",
+    "controller",
+    "level",
+    "precision",
+    "batch",
+    "horizon_s",
+    "mode",
+    "checkpoint",
+    "entry",
+)
+#: numbers with a time unit that are a workload's inputs, not its measures
+_INPUTS = {"duration_s", "step_s", "scaled_to_s", "horizon_s", "plain_up_to_s", "timeout_s"}
+
+
+def _is_measure(key: str) -> bool:
+    if key in _INPUTS:
+        return False
+    return (
+        key.endswith(("_s", "_per_s", "_mib", "_per_min", "_per_min_25s", "_per_wall_s", "ratio", "speedup"))
+        or "_to_" in key
+        or key == "us_per_run_step"
+    )
+
+
+def _flatten(prefix: str, obj, out: dict[str, float]) -> None:
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            if isinstance(v, (dict, list)):
+                _flatten(f"{prefix}.{k}" if prefix else k, v, out)
+            elif isinstance(v, (int, float)) and not isinstance(v, bool) and _is_measure(k):
+                out[f"{prefix}.{k}" if prefix else k] = float(v)
+    elif isinstance(obj, list):
+        for i, item in enumerate(obj):
+            ident = str(i)
+            if isinstance(item, dict):
+                ident = ",".join(f"{k}={item[k]}" for k in _ROW_KEYS if k in item) or ident
+            _flatten(f"{prefix}[{ident}]", item, out)
+
+
+def measures(record: dict) -> dict[str, float]:
+    """A record's measured numbers (times, rates, memory, ratios), flattened to paths such
+    as ``batches[batch=64].runs_per_min_25s``; a list's rows are named by their
+    identifying fields (``_ROW_KEYS``), so that two reports' rows pair up."""
+    out: dict[str, float] = {}
+    if isinstance(record.get("results"), dict):
+        _flatten("", record["results"], out)
+    for k in ("workload_wall_s", "peak_rss_mib"):
+        if isinstance(record.get(k), (int, float)):
+            out[k] = float(record[k])
+    return out
+
+
+def against_baseline(report: dict, baseline: dict, source: str) -> dict:
+    """Every measure of ``report`` that ``baseline`` (an earlier report) also has, with the
+    ratio now / then; the baseline's commit, date and machine, and whether the machine is
+    the same CPU model (ratios across machine classes say little)."""
+    then = {r["name"]: measures(r) for r in baseline.get("workloads", []) if "results" in r}
+    rows = []
+    for rec in report["workloads"]:
+        old = then.get(rec["name"])
+        if not old or "results" not in rec:
+            continue
+        for path, value in measures(rec).items():
+            if path in old and old[path] != 0.0:
+                rows.append(
+                    {
+                        "workload": rec["name"],
+                        "measure": path,
+                        "baseline": old[path],
+                        "now": value,
+                        "ratio": value / old[path],
+                    }
+                )
+    m = baseline.get("machine", {})
+    return {
+        "file": source,
+        "commit": m.get("git_commit"),
+        "date_utc": m.get("date_utc"),
+        "cpu_model": m.get("cpu_model"),
+        "same_cpu_model": m.get("cpu_model") == report["machine"].get("cpu_model"),
+        "quick": baseline.get("quick"),
+        "smoke": baseline.get("smoke"),
+        "rows": rows,
+    }
+
+
+def print_against_baseline(against: dict, console) -> None:
+    from rich.table import Table
+
+    commit = (against.get("commit") or "?")[:9]
+    title = f"against the baseline report {against['file']} ({commit}, {against.get('date_utc')})"
+    table = Table(title=title, title_justify="left")
+    for col, just in (
+        ("workload", "left"),
+        ("measure", "left"),
+        ("baseline", "right"),
+        ("now", "right"),
+        ("now / baseline", "right"),
+    ):
+        table.add_column(col, justify=just)
+    last = None
+    for row in against["rows"]:
+        if last is not None and row["workload"] != last:
+            table.add_section()
+        table.add_row(
+            row["workload"] if row["workload"] != last else "",
+            row["measure"],
+            _fmt(row["baseline"]),
+            _fmt(row["now"]),
+            f"{row['ratio']:.3g}",
+        )
+        last = row["workload"]
+    console.print(table)
+    if not against["rows"]:
+        console.print("the baseline report has none of these measures")
+    console.print(
+        "now / baseline: for times (_s) and memory (_mib) below 1 is better; for rates (_per_s, _per_min) above 1."
+        + (
+            ""
+            if against["same_cpu_model"]
+            else f" [yellow]The baseline was measured on another CPU "
+            f"({against.get('cpu_model')}): the ratios compare machines as much as versions.[/]"
+        )
+    )
+
+
 def _fmt(x, unit: str = "") -> str:
     if x is None:
         return "-"
@@ -409,10 +551,49 @@ def summary_rows(record: dict) -> list[tuple[str, str, str]]:
     if name == "closed_loop_cold":
         return [
             (f"`rlvsim run`, {r['duration_s']:g} s, empty cache", _fmt(r["empty_cache_wall_s"], "s"), ""),
-            ("the same, warm cache", _fmt(r["warm_cache_wall_s"], "s"), ""),
-        ]
+            (
+                "the same, warm cache; ratio: to the warm call",
+                _fmt(r["warm_cache_wall_s"], "s"),
+                _fmt(r.get("command_warm_cache_to_warm_call")),
+            ),
+        ] + (
+            [
+                (
+                    f"first `rlvsim.simulate` in a new process, warm cache (import rlvsim "
+                    f"{_fmt(r['import_rlvsim_s'], 's')} before it); ratio: to the warm call",
+                    _fmt(r["first_call_s"], "s"),
+                    _fmt(r["first_to_warm"]),
+                ),
+                ("warm `rlvsim.simulate` call", _fmt(r["warm_call_s"], "s"), ""),
+            ]
+            if "first_call_s" in r
+            else []
+        )
     if name == "campaign":
         return [(f"batch {b['batch']}: runs/min (25-s runs)", _fmt(b["runs_per_min_25s"]), "") for b in r["batches"]]
+    if name == "campaign_alongside":
+        if "skipped" in r:
+            return [("skipped", r["skipped"], "")]
+        commit = (r.get("alongside_commit") or "?")[:9]
+        rows = []
+        for c in r["controllers"]:
+            rows.append(
+                (
+                    f"{c['controller']}: runs/min per core (25-s runs), batch {c['best_batch']}; ratio: to {commit}'s "
+                    f"{_fmt(c['alongside_runs_per_min_25s'])} (batch {c['alongside_best_batch']})",
+                    _fmt(c["runs_per_min_25s"]),
+                    _fmt(c["ratio"]),
+                )
+            )
+            if "float32_runs_per_min_25s" in c:
+                rows.append(
+                    (
+                        f"{c['controller']} in float32, batch {c['float32_best_batch']}; ratio: to {commit}'s float64",
+                        _fmt(c["float32_runs_per_min_25s"]),
+                        _fmt(c["ratio_float32"]),
+                    )
+                )
+        return rows
     if name == "campaign_both_cores":
         return [
             (f"runs/min (25-s runs), {r['workers']} workers", _fmt(r["runs_per_min_25s"]), ""),
@@ -467,7 +648,7 @@ def print_table(report: dict, console=None) -> None:
         ("workload", "left"),
         ("measure", "left"),
         ("value", "right"),
-        ("ratio to rlvsim", "right"),
+        ("ratio", "right"),
         ("peak RSS", "right"),
     ):
         table.add_column(col, justify=just)
@@ -481,14 +662,15 @@ def print_table(report: dict, console=None) -> None:
         table.add_section()
     console.print(table)
     console.print(
-        "ratio to rlvsim: the peer's throughput over rlvsim's on the same work (< 1: the peer is slower). "
+        "ratio: a peer's throughput over rlvsim's on the same work (< 1: the peer is slower), or where the measure "
+        "says so, to CAFHC or to the older version alongside. "
         "Short runs are timed and scaled to 25 s where the table says so."
     )
 
 
 def markdown_table(report: dict) -> str:
     """The table of ``print_table`` as Markdown (for docs/benchmarks.md)."""
-    lines = ["| workload | measure | value | ratio to rlvsim | peak RSS |", "|---|---|---:|---:|---:|"]
+    lines = ["| workload | measure | value | ratio | peak RSS |", "|---|---|---:|---:|---:|"]
     for rec in report["workloads"]:
         peak = _fmt(rec.get("peak_rss_mib"), "MiB") if "peak_rss_mib" in rec else ""
         if rec["name"] == "closed_loop_cold" and rec.get("results"):
@@ -506,18 +688,31 @@ def main(
     console=None,
     smoke: bool = False,
     resume: str | None = None,
+    alongside: str | None = None,
+    baseline: str | None = None,
+    record_baseline: bool = False,
 ) -> dict:
     """Run the benchmarks (``only``: a subset of ``WORKLOAD_NAMES``), print the table,
     write ``json_path`` if given; returns the report. ``smoke``: every workload at its
     smallest (``Workload.smoke``), to check that the harness works, not to measure.
     ``resume``: a folder that the one workload of ``only`` (one of ``RESUMABLE``) keeps
-    its progress in, and goes on from when run again."""
+    its progress in, and goes on from when run again. ``alongside``: a checkout of an
+    older version (with its ``.venv``) that ``campaign_alongside`` flies side by side.
+    ``baseline``: an earlier report (default ``BASELINE_REPORT`` if it exists) whose every
+    shared measure is printed as a ratio; ``record_baseline``: write this report there."""
     selected = [w for w in WORKLOADS if only is None or w.name in set(only)]
     unknown = set(only or ()) - set(WORKLOAD_NAMES)
     if unknown:
         raise ValueError(f"unknown workload(s) {', '.join(sorted(unknown))}; known: {', '.join(WORKLOAD_NAMES)}")
     if resume is not None and (len(selected) != 1 or selected[0].name not in RESUMABLE):
         raise ValueError(f"--resume needs --only with one of: {', '.join(RESUMABLE)}")
+    baseline_path = Path(baseline) if baseline is not None else BASELINE_REPORT
+    if baseline is not None and not baseline_path.is_file():
+        raise ValueError(f"--baseline {baseline}: no such report")
+    if alongside is not None:
+        if not (Path(alongside) / "benchmarks" / "workloads.py").is_file():
+            raise ValueError(f"--alongside {alongside}: not a checkout of rlvsim (no benchmarks/workloads.py)")
+        os.environ["RLVSIM_BENCH_ALONGSIDE"] = str(Path(alongside).resolve())  # read by the worker
     from rich.console import Console
 
     console = console or Console()
@@ -539,6 +734,19 @@ def main(
         "workloads": records,
     }
     print_table(report, console)
+    if baseline_path.is_file() and not record_baseline:
+        try:
+            then = json.loads(baseline_path.read_text())
+        except (OSError, json.JSONDecodeError) as e:
+            raise ValueError(f"baseline report {baseline_path}: not a benchmark report ({e})") from None
+        if then.get("schema") != SCHEMA:
+            raise ValueError(f"baseline report {baseline_path}: schema {then.get('schema')!r}, expected {SCHEMA!r}")
+        report["against_baseline"] = against_baseline(report, then, str(baseline_path))
+        print_against_baseline(report["against_baseline"], console)
+    if record_baseline:
+        baseline_path.parent.mkdir(parents=True, exist_ok=True)
+        baseline_path.write_text(json.dumps(report, indent=2) + "\n")
+        console.print(f"recorded {baseline_path} as the baseline of the next reports")
     if json_path is not None:
         path = Path(json_path)
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -563,6 +771,18 @@ def cli(argv: Sequence[str] | None = None) -> int:
         help="with --only evaluate_suite: keep its stores and each case's wall time in DIR, "
         "and go on from there when run again (a measurement of hours, cut off)",
     )
+    parser.add_argument(
+        "--alongside",
+        metavar="DIR",
+        help="a checkout of an older version, installed in DIR/.venv: campaign_alongside flies both side by side",
+    )
+    parser.add_argument(
+        "--baseline",
+        metavar="REPORT",
+        help=f"print every measure as a ratio to this earlier report (default: {BASELINE_REPORT.relative_to(REPO_ROOT)}"
+        " if it exists)",
+    )
+    parser.add_argument("--record-baseline", action="store_true", help="write this report as the baseline")
     parser.add_argument("--markdown", metavar="REPORT", help="print the table of an existing JSON report as Markdown")
     parser.add_argument("--worker", metavar="NAME", choices=WORKLOAD_NAMES, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -572,7 +792,16 @@ def cli(argv: Sequence[str] | None = None) -> int:
         print(markdown_table(json.loads(Path(args.markdown).read_text())), end="")
         return 0
     try:
-        report = main(args.json, args.quick, args.only, smoke=args.smoke, resume=args.resume)
+        report = main(
+            args.json,
+            args.quick,
+            args.only,
+            smoke=args.smoke,
+            resume=args.resume,
+            alongside=args.alongside,
+            baseline=args.baseline,
+            record_baseline=args.record_baseline,
+        )
     except ValueError as e:
         parser.error(str(e))
     return 1 if any("error" in r for r in report["workloads"]) else 0

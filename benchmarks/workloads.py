@@ -78,19 +78,32 @@ def _batched_states(x0, batch: int, seed: int = 0, rate_std: float = 0.01):
 
 
 def plant_steps(
-    scenario: str | Path = "case1", n_steps: int = 5000, batch: int | None = None, repeats: int = 3
+    scenario: str | Path = "case1",
+    n_steps: int = 5000,
+    batch: int | None = None,
+    repeats: int = 3,
+    precision: str = "float64",
 ) -> dict:
     """RK4 at the scenario's step on its plant (``plant_params()``, perturbed), no controller,
     deflections held at their initial values. ``batch``: ``jax.vmap`` over that many
     initial states (body rates spread by 0.01 rad/s). Returns steps per second (single)
-    or run-steps per second and the cost of one run-step (batched)."""
+    or run-steps per second and the cost of one run-step (batched). ``precision``: the
+    arithmetic (``rlvsim.sim.precision``), the inputs cast and the program traced in it."""
+    from rlvsim.sim.precision import arithmetic
+
+    with arithmetic(precision):
+        return {**_plant_steps(scenario, n_steps, batch, repeats, precision), "precision": precision}
+
+
+def _plant_steps(scenario, n_steps, batch, repeats, precision) -> dict:
     import jax
 
     from rlvsim.dynamics.rigid_body import plant_input
+    from rlvsim.sim.precision import to_run
 
     sc = scenario_with(scenario)
     dt = sc.spec.simulation.step
-    p, x0 = sc.plant_params(), sc.initial_state()
+    p, x0 = to_run((sc.plant_params(), sc.initial_state()), precision)
     u = plant_input(deflection_command=x0.deflection)
     integrate = _plant_integrator(n_steps, dt)
     if batch is None:
@@ -107,7 +120,7 @@ def plant_steps(
             "steps_per_s": n_steps / best,
             "finite": finite,
         }
-    xb = _batched_states(x0, batch)
+    xb = to_run(_batched_states(x0, batch), precision)
     fn = jax.jit(jax.vmap(integrate, in_axes=(None, 0, None)))
     first, best, x = _timed(fn, p, xb, u, repeats=repeats)
     finite = bool(np.all(np.isfinite(np.asarray(x.q_BI))))
@@ -406,11 +419,61 @@ def _rlvsim_command() -> list[str]:
     return [sys.executable, "-c", "import sys; from rlvsim.cli import app; sys.argv[0] = 'rlvsim'; app()"]
 
 
-def closed_loop_cold(scenario: str = "case1", duration_s: float | None = None, timeout_s: float = 600.0) -> dict:
+_PHASES_MARK = "@@RLVSIM-PHASES@@"
+_PHASES_CHILD = """
+import json, sys, time
+t0 = time.perf_counter()
+import rlvsim
+from rlvsim._cache import enable_compilation_cache
+enable_compilation_cache()
+t_import = time.perf_counter()
+from rlvsim.sim.run import simulate
+t_modules = time.perf_counter()
+calls = []
+for _ in range(int(sys.argv[2])):
+    t = time.perf_counter()
+    result = simulate(sys.argv[1], sys.argv[3])
+    calls.append(time.perf_counter() - t)
+    assert result.status == 0, result.status
+print(sys.argv[4] + json.dumps({"import_rlvsim_s": t_import - t0, "import_sim_s": t_modules - t_import,
+                                "calls_s": calls}), flush=True)
+"""
+
+
+def _first_and_warm_calls(target: str, controller: str, env: dict, timeout_s: float, calls: int = 3) -> dict:
+    """``rlvsim.simulate(target, controller)`` called ``calls`` times in a fresh process
+    (the persistent cache of ``env``): its imports, the first call and the warm ones."""
+    proc = subprocess.run(
+        [sys.executable, "-c", _PHASES_CHILD, target, str(calls), controller, _PHASES_MARK],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout_s,
+    )
+    for line in proc.stdout.splitlines():
+        if line.startswith(_PHASES_MARK):
+            return json.loads(line[len(_PHASES_MARK) :])
+    raise RuntimeError(f"simulate in a fresh process failed ({proc.returncode}): {proc.stderr[-2000:]}")
+
+
+def closed_loop_cold(
+    scenario: str = "case1",
+    duration_s: float | None = None,
+    timeout_s: float = 600.0,
+    controller: str = "cafhc",
+    processes: int = 3,
+) -> dict:
     """``rlvsim run SCENARIO --out TMP`` in a fresh process, end to end (import, load,
     compile, run, NetCDF and figures), twice: with an empty persistent compilation cache
     and with the cache the first run left. The cache folder is passed as
-    ``RLVSIM_CACHE_DIR`` and also as ``JAX_COMPILATION_CACHE_DIR``, JAX's own setting."""
+    ``RLVSIM_CACHE_DIR`` and also as ``JAX_COMPILATION_CACHE_DIR``, JAX's own setting.
+
+    Then, with that warm cache, ``processes`` fresh processes each call
+    ``rlvsim.simulate(SCENARIO, controller)`` three times: ``first_call_s`` is the first
+    call (the median over the processes), ``warm_call_s`` the best later one, and
+    ``first_to_warm`` their ratio, the issue's cold-start measure (at most 3); the
+    imports before the call are timed apart (``import_rlvsim_s``: ``import rlvsim``, JAX
+    included)."""
     import resource
 
     with tempfile.TemporaryDirectory(prefix="rlvsim-bench-") as tmp:
@@ -450,8 +513,19 @@ def closed_loop_cold(scenario: str = "case1", duration_s: float | None = None, t
                 "cache_files_after": sum(1 for f in cache.rglob("*") if f.is_file()),
                 "outputs": sorted(f.name for f in out.iterdir()),
             }
+        phases = [_first_and_warm_calls(target, controller, env, timeout_s) for _ in range(processes)]
         child_peak_mib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
+    firsts = sorted(ph["calls_s"][0] for ph in phases)
+    warm = min(min(ph["calls_s"][1:]) for ph in phases)
     result = {
+        "controller": controller,
+        "first_call_s": float(np.median(firsts)),
+        "first_calls_s": firsts,
+        "warm_call_s": warm,
+        "first_to_warm": float(np.median(firsts)) / warm,
+        "import_rlvsim_s": float(np.median([ph["import_rlvsim_s"] for ph in phases])),
+        "import_sim_s": float(np.median([ph["import_sim_s"] for ph in phases])),
+        "command_warm_cache_to_warm_call": runs["warm_cache"]["wall_s"] / warm,
         "scenario": scenario,
         "duration_s": duration_s if duration_s is not None else PAPER_DURATION_S,
         "command": "rlvsim run SCENARIO --out DIR",
@@ -508,6 +582,7 @@ def campaign_throughput(
     controller: str = "cafhc",
     seed: int = 0,
     repeats: int = 2,
+    precision: str = "float64",
 ) -> dict:
     """Closed-loop runs per minute of the paper's case 2 at several batch sizes.
 
@@ -517,19 +592,31 @@ def campaign_throughput(
     ``controller``. The runs last ``duration_s``; runs per minute are scaled to the
     paper's 25-s runs (cost proportional to the number of samples: the loop is a fixed
     number of operations per sample). Compilation is timed apart (``first_call_s``);
-    the run time is the best of ``repeats`` compiled calls.
+    the run time is the best of ``repeats`` compiled calls. ``precision``: the arithmetic
+    of the flight (``rlvsim.sim.precision``): the loop is prepared in float64, then its
+    inputs are cast and the batch traced and flown in ``precision``.
     """
+    from rlvsim.sim.precision import arithmetic
+
+    sc = scenario_with(scenario, duration_s)
+    loop = closed_loop_inputs(sc, controller)
+    if loop.realism is not None:
+        raise ValueError("campaign_throughput: scenarios with non-ideal components are not batched here")
+    with arithmetic(precision):
+        out = _campaign_batches(sc, loop, batch_sizes, duration_s, seed, repeats, precision)
+    return {"controller": controller, "precision": precision, **out}
+
+
+def _campaign_batches(sc, loop, batch_sizes, duration_s, seed, repeats, precision) -> dict:
     import jax
     import jax.numpy as jnp
 
     from rlvsim._pytree import replace
     from rlvsim.sim.closed_loop import run as run_loop
+    from rlvsim.sim.precision import to_run
 
-    sc = scenario_with(scenario, duration_s)
-    loop = closed_loop_inputs(sc, controller)
+    loop = to_run(loop, precision)
     spec, p, x0 = loop.spec, loop.plant, loop.x0
-    if loop.realism is not None:
-        raise ValueError("campaign_throughput: scenarios with non-ideal components are not batched here")
 
     def one(density_scale, x_init):
         rec = run_loop(replace(loop, plant=replace(p, density_scale=density_scale), x0=x_init))
@@ -541,8 +628,8 @@ def campaign_throughput(
     rows = []
     for batch in batch_sizes:
         rng = np.random.default_rng(seed)
-        scales = jnp.asarray(rng.uniform(0.9, 1.1, batch))
-        xb = _batched_states(x0, batch, seed=seed + 1)
+        scales = jnp.asarray(to_run(rng.uniform(0.9, 1.1, batch), precision))
+        xb = to_run(_batched_states(x0, batch, seed=seed + 1), precision)
         first, best, (status, _att) = _timed(fn, scales, xb, repeats=repeats)
         runs_per_s_25 = batch / best * (duration_s / PAPER_DURATION_S)
         rows.append(
@@ -557,12 +644,136 @@ def campaign_throughput(
         )
     return {
         "scenario": sc.name,
-        "controller": controller,
         "duration_s": duration_s,
         "scaled_to_s": PAPER_DURATION_S,
         "note": f"runs of {duration_s:g} s timed, runs per minute scaled to {PAPER_DURATION_S:g}-s runs",
         "batches": rows,
         "best_runs_per_min_25s": max(r["runs_per_min_25s"] for r in rows),
+    }
+
+
+# ----------------------------------------------------------------------------- (d) against an older version
+_ALONGSIDE_MARK = "@@RLVSIM-ALONGSIDE@@"
+_ALONGSIDE_CHILD = """
+import json, os, sys
+os.sched_setaffinity(0, {int(sys.argv[2])})  # one core: runs per minute per core
+import rlvsim
+from benchmarks.workloads import campaign_throughput
+r = campaign_throughput(**json.loads(sys.argv[1]))
+r["rlvsim_file"] = rlvsim.__file__
+print(sys.argv[3] + json.dumps(r), flush=True)
+"""
+
+
+def alongside_python(checkout: Path) -> str:
+    """The interpreter of the version in ``checkout``: its ``.venv`` if it has one (the
+    version installed in an environment of its own), else this one with the checkout's
+    ``src`` first on the path."""
+    venv = checkout / ".venv" / "bin" / "python"
+    return str(venv) if venv.is_file() else sys.executable
+
+
+def _alongside_run(checkout: Path, python: str, kwargs: dict, cpu: int, timeout_s: float) -> dict:
+    """``campaign_throughput(**kwargs)`` of the version in ``checkout`` run by ``python``,
+    in a fresh process pinned to ``cpu``, with that version's own ``benchmarks``."""
+    path = [str(checkout)] + ([] if python != sys.executable else [str(checkout / "src")])
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(path))
+    proc = subprocess.run(
+        [python, "-c", _ALONGSIDE_CHILD, json.dumps(kwargs), str(cpu), _ALONGSIDE_MARK],
+        cwd=checkout,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout_s,
+    )
+    for line in proc.stdout.splitlines():
+        if line.startswith(_ALONGSIDE_MARK):
+            return json.loads(line[len(_ALONGSIDE_MARK) :])
+    raise RuntimeError(f"{checkout}: exit status {proc.returncode}: {(proc.stderr or proc.stdout)[-2000:]}")
+
+
+def _checkout_commit(checkout: Path) -> str | None:
+    proc = subprocess.run(["git", "-C", str(checkout), "rev-parse", "HEAD"], capture_output=True, text=True)
+    return proc.stdout.strip() or None if proc.returncode == 0 else None
+
+
+def campaign_alongside(
+    checkout: str | None = None,
+    controllers=("cafhc", "pid"),
+    batch_sizes=(16, 64, 256, 1024),
+    duration_s: float = 0.2,
+    repeats: int = 2,
+    rounds: int = 2,
+    float32: bool = True,
+    timeout_s: float = 1800.0,
+) -> dict:
+    """Batched runs per minute per core of the case-2 campaigns (``campaign_throughput``:
+    ``jit(vmap(run))``, runs of ``duration_s`` scaled to 25 s), this version against the
+    one in ``checkout`` (default ``$RLVSIM_BENCH_ALONGSIDE``: a checkout of the older
+    commit, with that version installed in its ``.venv``), side by side: ``rounds`` rounds,
+    each flying every controller in the other version's process and then in this one's,
+    every process pinned to one core. Each version's figure is its best batch's best round;
+    ``ratio`` is this version's over the other's, in float64. With ``float32``, this
+    version also flies the batches in float32 (``ratio_float32``, against the other's
+    float64)."""
+    checkout = checkout or os.environ.get("RLVSIM_BENCH_ALONGSIDE")
+    if not checkout:
+        return {"skipped": "no older version given: --alongside DIR or RLVSIM_BENCH_ALONGSIDE (docs/benchmarks.md)"}
+    other = Path(checkout).resolve()
+    if not (other / "benchmarks" / "workloads.py").is_file():
+        raise ValueError(f"--alongside {other}: not an rlvsim checkout (no benchmarks/workloads.py)")
+    here = Path(__file__).resolve().parents[1]
+    cpu = min(os.sched_getaffinity(0))
+    base = {"batch_sizes": list(batch_sizes), "duration_s": duration_s, "repeats": repeats}
+    best: dict[tuple[str, str, str], dict] = {}
+    files: dict[str, str] = {}
+    for _ in range(rounds):
+        for version, root, python in (("alongside", other, alongside_python(other)), ("this", here, sys.executable)):
+            for controller in controllers:
+                precisions = ("float64", "float32") if version == "this" and float32 else ("float64",)
+                for precision in precisions:
+                    kwargs = {**base, "controller": controller}
+                    if precision != "float64":
+                        kwargs["precision"] = precision
+                    r = _alongside_run(root, python, kwargs, cpu, timeout_s)
+                    files[version] = r["rlvsim_file"]
+                    top = max(r["batches"], key=lambda b: b["runs_per_min_25s"])
+                    if top["completed"] != top["batch"]:
+                        raise RuntimeError(f"{version} {controller}: {top['batch'] - top['completed']} runs failed")
+                    key = (version, controller, precision)
+                    if key not in best or top["runs_per_min_25s"] > best[key]["runs_per_min_25s"]:
+                        best[key] = top
+    rows = []
+    for controller in controllers:
+        old = best[("alongside", controller, "float64")]
+        new = best[("this", controller, "float64")]
+        row = {
+            "controller": controller,
+            "alongside_runs_per_min_25s": old["runs_per_min_25s"],
+            "alongside_best_batch": old["batch"],
+            "runs_per_min_25s": new["runs_per_min_25s"],
+            "best_batch": new["batch"],
+            "ratio": new["runs_per_min_25s"] / old["runs_per_min_25s"],
+        }
+        f32 = best.get(("this", controller, "float32"))
+        if f32 is not None:
+            row |= {
+                "float32_runs_per_min_25s": f32["runs_per_min_25s"],
+                "float32_best_batch": f32["batch"],
+                "ratio_float32": f32["runs_per_min_25s"] / old["runs_per_min_25s"],
+            }
+        rows.append(row)
+    return {
+        "alongside_checkout": str(other),
+        "alongside_commit": _checkout_commit(other),
+        "alongside_rlvsim": files.get("alongside"),
+        "this_rlvsim": files.get("this"),
+        "cpu": cpu,
+        "duration_s": duration_s,
+        "scaled_to_s": PAPER_DURATION_S,
+        "rounds": rounds,
+        "batch_sizes": list(batch_sizes),
+        "controllers": rows,
     }
 
 

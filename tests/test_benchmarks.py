@@ -311,14 +311,71 @@ def test_quick_harness_writes_the_report(tmp_path):
     assert markdown[2].startswith("| plant_single | RK4 steps per second |")
 
 
+def test_every_measure_is_paired_with_the_baselines_by_its_rows_fields():
+    """``against_baseline``: a measure of a list's row pairs with the baseline's row of the
+    same fields (batch 64 with batch 64, whatever the order), inputs such as ``duration_s``
+    are not measures, and the ratio is now over then."""
+
+    def report(batches, cpu="cpu A"):
+        return {
+            "machine": {"cpu_model": cpu, "git_commit": "abc", "date_utc": "2026"},
+            "workloads": [
+                {
+                    "name": "campaign",
+                    "results": {"duration_s": 0.2, "batches": batches, "best_runs_per_min_25s": 10.0},
+                    "peak_rss_mib": 100.0,
+                },
+                {"name": "plant_single", "error": "failed"},
+            ],
+        }
+
+    then = report([{"batch": 1, "runs_per_min_25s": 2.0}, {"batch": 64, "runs_per_min_25s": 8.0, "wall_s": 1.0}])
+    now = report([{"batch": 64, "runs_per_min_25s": 32.0, "wall_s": 0.5}, {"batch": 4, "runs_per_min_25s": 5.0}])
+    assert harness.measures(now["workloads"][0]) == {
+        "batches[batch=64].runs_per_min_25s": 32.0,
+        "batches[batch=64].wall_s": 0.5,
+        "batches[batch=4].runs_per_min_25s": 5.0,
+        "best_runs_per_min_25s": 10.0,
+        "peak_rss_mib": 100.0,
+    }
+    against = harness.against_baseline(now, then, "base.json")
+    ratios = {r["measure"]: r["ratio"] for r in against["rows"]}
+    assert ratios == {
+        "batches[batch=64].runs_per_min_25s": 4.0,
+        "batches[batch=64].wall_s": 0.5,
+        "best_runs_per_min_25s": 1.0,
+        "peak_rss_mib": 1.0,
+    }
+    assert against["same_cpu_model"] and against["commit"] == "abc"
+    assert not harness.against_baseline(now, report([], cpu="cpu B"), "b.json")["same_cpu_model"]
+
+
+def test_campaign_alongside_flies_both_versions_side_by_side():
+    """``campaign_alongside`` against this checkout itself (as the older version): both
+    fly, in processes of their own, and the ratio of two equal versions is near 1."""
+    r = workloads.campaign_alongside(
+        str(REPO_ROOT), controllers=("pid",), batch_sizes=(2,), duration_s=0.01, repeats=1, rounds=1, float32=False
+    )
+    (row,) = r["controllers"]
+    assert row["controller"] == "pid" and row["best_batch"] == row["alongside_best_batch"] == 2
+    assert row["runs_per_min_25s"] > 0 and row["alongside_runs_per_min_25s"] > 0
+    assert 0.2 < row["ratio"] < 5.0
+    assert row["ratio"] == pytest.approx(row["runs_per_min_25s"] / row["alongside_runs_per_min_25s"])
+    assert r["alongside_rlvsim"] == r["this_rlvsim"]
+    assert workloads.campaign_alongside(None)["skipped"].startswith("no older version given")
+    with pytest.raises(ValueError, match="not an rlvsim checkout"):
+        workloads.campaign_alongside(str(REPO_ROOT / "docs"))
+
+
 @pytest.mark.benchmark
-def test_quick_harness_runs_every_workload(tmp_path):
+def test_quick_harness_runs_every_workload(tmp_path, monkeypatch):
     """Every workload through the harness at its smoke size (``Workload.smoke``: the
     smallest arguments that still run each part of it; a check of the harness, not a
     measurement): every workload reports."""
     from rich.console import Console
 
     pytest.importorskip("jsbsim", reason="the JSBSim peer needs the jsbsim package (pip install jsbsim)")
+    monkeypatch.setenv("RLVSIM_BENCH_ALONGSIDE", str(REPO_ROOT))  # this checkout as the older version
 
     report = harness.main(
         str(tmp_path / "bench.json"), smoke=True, console=Console(file=open(tmp_path / "table.txt", "w"))
@@ -335,6 +392,8 @@ def test_quick_harness_runs_every_workload(tmp_path):
     cold = by["closed_loop_cold"]
     assert cold["empty_cache_cache_files_after"] >= 1 and "case1_cafhc.nc" in cold["outputs"]
     assert cold["child_peak_rss_mib"] > 50.0
+    assert cold["first_call_s"] > cold["warm_call_s"] > 0 and cold["first_to_warm"] > 1.0
+    assert by["campaign_alongside"]["controllers"][0]["ratio"] > 0
     assert [b["batch"] for b in by["campaign"]["batches"]] == [1, 4]
     assert all(b["completed"] == b["batch"] for b in by["campaign"]["batches"])
     for name in ("peer_jsbsim", "peer_numpy_loop", "peer_scipy_ivp"):
