@@ -79,6 +79,7 @@ from typing import Annotated, ClassVar
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from pydantic import model_validator
 
 from rlvsim import linalg3 as la
@@ -87,7 +88,7 @@ from rlvsim.config import InputError, Strict, quantity, whole_multiple
 from rlvsim.dynamics.rotations import euler_kinematics_matrix
 from rlvsim.realism.base import Component, RealismContext
 
-_OFF_DIAGONAL = 1.0 - jnp.eye(3)
+_OFF_DIAGONAL = 1.0 - np.eye(3)
 
 
 class GyroSection(Strict):
