@@ -335,3 +335,17 @@ def test_a_field_added_to_the_schema_leaves_old_fingerprints_alone(tmp_path):
     off = suite.campaign(entry, "flight", ["pid"], realism={**table, "off": ["computation"]})
     assert off.fingerprint()["scenario"]["realism"]["off"] == ["computation"]
     assert off.fingerprint_hash() != plain.fingerprint_hash()
+
+
+def test_a_store_made_before_the_precision_fields_existed_still_resumes():
+    """``campaign.precision`` and ``simulation.precision`` at their defaults leave the
+    fingerprint as it was before they existed: the hash below is the shipped campaign's at
+    commit 90df4c6 (8 runs), before the float32 mode. A float32 campaign is another one."""
+    from rlvsim.campaign.spec import load_campaign
+
+    assert load_campaign("case2_dispersed", runs=8).fingerprint_hash() == (
+        "547852a13d8dc44c639483689bddb786c403da66928dd8484a42948318bc0d0a"
+    )
+    f32 = load_campaign("case2_dispersed", runs=8, precision="float32")
+    assert f32.fingerprint()["file"]["campaign"]["precision"] == "float32"
+    assert f32.fingerprint_hash() != load_campaign("case2_dispersed", runs=8).fingerprint_hash()

@@ -261,3 +261,18 @@ def test_markdown_of_the_report(dry_run, tmp_path, capsys):
         bound = min(4.8e12 / p["bytes_per_run_sample"], flops_per_s / p["flops_per_run_sample"])
         assert p["expected"]["bound_runs_per_s_25s"] == pytest.approx(bound / 25_000)
 
+
+def test_rlvsim_bench_gpu_refuses_what_is_not_its_option():
+    """``rlvsim bench --gpu`` is the script; its options are refused without it, an unknown
+    device is refused naming the known ones, and the harness's options with it."""
+    from typer.testing import CliRunner
+
+    from rlvsim.cli import app
+
+    runner = CliRunner()
+    r = runner.invoke(app, ["bench", "--gpu", "--expected", "TPU9"])
+    assert r.exit_code == 2 and "--expected 'TPU9': known devices: " in r.output and "H100" in r.output
+    r = runner.invoke(app, ["bench", "--dry-run"])
+    assert r.exit_code == 2 and "--dry-run and --expected are options of --gpu" in r.output
+    r = runner.invoke(app, ["bench", "--gpu", "--only", "campaign"])
+    assert r.exit_code == 2 and "are not options of it" in r.output

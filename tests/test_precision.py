@@ -152,3 +152,53 @@ def test_a_campaign_takes_its_precision_from_the_file_or_the_command_line():
     assert camp.raw["campaign"]["precision"] == "float32"  # what the workers receive
     with pytest.raises(InputError, match=r"campaign\.precision"):
         load_campaign("case2_dispersed", precision="float16")
+
+
+def test_a_float32_campaign_traces_its_kernel_once_not_once_per_chunk(monkeypatch):
+    """``arithmetic`` clears JAX's caches on its way in and out: a float32 kernel called in
+    it for every chunk traced its run (and its float64 reduction) again each time, seconds
+    per chunk. The float32 program is compiled once per batch shape and reused: three
+    chunks, one trace of each, and a chunk flown again gives the same bits."""
+    import rlvsim.campaign.kernel as kmod
+    from rlvsim.campaign.spec import campaign_from_dict
+
+    traces = {"run": 0, "reduce": 0}
+
+    def counted(name, fn):
+        def traced(*args, **kwargs):
+            traces[name] += 1
+            return fn(*args, **kwargs)
+
+        return traced
+
+    monkeypatch.setattr(kmod, "run_loop_of", counted("run", kmod.run_loop_of))
+    monkeypatch.setattr(kmod, "run_metrics", counted("reduce", kmod.run_metrics))
+    table = {
+        "campaign": {
+            "name": "p",
+            "scenario": "case2",
+            "runs": 6,
+            "seed": 1,
+            "controllers": ["pid"],
+            "duration": {"value": 0.1, "unit": "s"},
+            "precision": "float32",
+        },
+        "output": {"metrics_start": {"value": 0.05, "unit": "s"}},
+        "dispersion": [
+            {
+                "target": "initial.roll",
+                "mode": "offset",
+                "distribution": "uniform",
+                "low": -1.0,
+                "high": 1.0,
+                "unit": "deg",
+            }
+        ],
+    }
+    kernel = kmod.CampaignKernel(campaign_from_dict(table), "pid")
+    draws = np.radians(np.linspace(-1.0, 1.0, 6)).reshape(6, 1)
+    outs = [kernel(draws[i : i + 2], np.arange(i, i + 2), pad_to=2) for i in (0, 2, 4)]
+    assert traces == {"run": 1, "reduce": 1}, traces  # was 3 and 3
+    again = kernel(draws[:2], np.arange(2), pad_to=2)
+    np.testing.assert_array_equal(again["error"], outs[0]["error"])
+    assert outs[0]["error"].dtype == np.float64 and not np.array_equal(outs[0]["error"], outs[1]["error"])

@@ -310,6 +310,11 @@ def compare_command(
     ),
     out: Path = typer.Option(Path("results/compare"), "--out", "-o", help="Output folder."),
     t_start: float = typer.Option(2.0, "--t-start", help="Start of the metrics window (s)."),
+    precision: str | None = typer.Option(
+        None,
+        "--precision",
+        help="The runs' arithmetic: float64 or float32 (default: each scenario's; docs/precision.md).",
+    ),
 ):
     """Fly every scenario with every controller; standard metrics, overlay figures, report."""
     from rlvsim.analysis.compare import compare
@@ -318,9 +323,10 @@ def compare_command(
     if not names:
         _fail("--controllers: give one or more controllers, comma-separated")
     params = _controller_params_option(controller_params, names)
+    arithmetic = {} if precision is None else {"precision": precision}  # absent: each scenario's
     done = _with_progress(
         len(scenarios) * len(names) + 1,
-        lambda step: compare(scenarios, names, out=out, t_start=t_start, progress=step, params=params),
+        lambda step: compare(scenarios, names, out=out, t_start=t_start, progress=step, params=params, **arithmetic),
     )
     from rich import box
 
@@ -336,10 +342,12 @@ def compare_command(
         ("total_variation", "TV"),
         ("time_at_limit", "t_lim"),
     )
+    flown_in = m.attrs.get("precision", {})  # scenario -> the arithmetic it was flown in
     for scenario in dict.fromkeys(m["scenario"]):
         table = Table(
             title=f"{scenario}: errors (deg, deg s) after {t_start:g} s, settling (s), overshoot (%), "
-            "commanded-deflection variation (deg), time at limit (s)",
+            "commanded-deflection variation (deg), time at limit (s)"
+            + (f"; flown in {flown_in[scenario]}" if scenario in flown_in else ""),
             title_justify="left",
             box=box.SIMPLE,
             padding=(0, 1),
@@ -380,6 +388,11 @@ def evaluate_cmd(
         help="NAME=FILE: also fly NAME with the parameters of FILE (a tuned section), "
         "beside its shipped ones, as NAME@<FILE's stem>; repeatable.",
     ),
+    precision: str | None = typer.Option(
+        None,
+        "--precision",
+        help="The runs' arithmetic: float64 or float32 (overrides suite.precision; docs/precision.md).",
+    ),
 ):
     """Fly controllers through a suite of realistic, dispersed cases; write the scorecard, ranking and report."""
     from rlvsim.analysis.scorecard import scorecard, write_scorecard
@@ -394,7 +407,7 @@ def evaluate_cmd(
             _fail(f"--controller-params: {item!r}; allowed: NAME=FILE (e.g. ndi=tuned/ndi.toml)")
         params[name.strip()] = file.strip()
     try:
-        s = load_suite(suite, runs=runs)
+        s = load_suite(suite, runs=runs, precision=precision)
         ev = evaluate(
             s,
             names,
@@ -415,7 +428,10 @@ def evaluate_cmd(
     for _, r in card.ranking.iterrows():
         table.add_row(*(f"{v:.3g}" if isinstance(v, float) else str(v) for v in r.values))
     console.print(table)
-    console.print(f"{ev.runs} runs in {ev.wall_s:.0f} s; wrote {paths['scorecard_md']}, {paths['report']}")
+    console.print(
+        f"{ev.runs} runs in {ev.wall_s:.0f} s, flown in {ev.precision}; "
+        f"wrote {paths['scorecard_md']}, {paths['report']}"
+    )
 
 
 @app.command("tune")
@@ -965,8 +981,32 @@ def bench_command(
     json_file: Path | None = typer.Option(None, "--json", help="Write the report as JSON to FILE."),
     quick: bool = typer.Option(False, "--quick", help="Small, short workloads (a smoke test)."),
     only: list[str] | None = typer.Option(None, "--only", help="Run only this workload (repeatable)."),
+    alongside: Path | None = typer.Option(
+        None,
+        "--alongside",
+        help="A checkout of an older version, installed in DIR/.venv: campaign_alongside flies both side by side.",
+    ),
+    baseline: Path | None = typer.Option(
+        None,
+        "--baseline",
+        help="Print every measure as a ratio to this earlier report "
+        "(default: benchmarks/results/baseline.json if it exists).",
+    ),
+    record_baseline: bool = typer.Option(False, "--record-baseline", help="Write this report as the baseline."),
+    gpu: bool = typer.Option(
+        False,
+        "--gpu",
+        help="Instead: the GPU script (benchmarks/gpu.py): plant, CAFHC and PID batches of 1e3-1e5 in "
+        "float64 and float32, batch sizes from the device's memory, within --budget-s.",
+    ),
+    dry_run: bool = typer.Option(False, "--dry-run", help="With --gpu: tiny batches on any device (a check)."),
+    budget_s: float = typer.Option(300.0, "--budget-s", help="With --gpu: start no row past this many seconds."),
+    expected: str | None = typer.Option(
+        None, "--expected", help="With --gpu: the expected figures for this device (e.g. H100), not the one found."
+    ),
 ):
-    """Benchmarks: plant, closed loop warm and cold, campaign throughput, peers (JSBSim, NumPy, SciPy)."""
+    """Benchmarks: plant, closed loop warm and cold, campaign throughput (also against an older
+    version alongside), peers (JSBSim, NumPy, SciPy); every measure against the last baseline."""
     import sys
 
     root = Path(__file__).resolve().parents[2]
@@ -976,13 +1016,48 @@ def bench_command(
             'source checkout (pip install -e ".[bench]")'
         )
     sys.path.insert(0, str(root))
+    if gpu:
+        if only or alongside or baseline or record_baseline or quick:
+            _fail(
+                "rlvsim bench --gpu: --only, --quick, --alongside, --baseline and --record-baseline "
+                "are not options of it"
+            )
+        from benchmarks.gpu import DEVICE_PEAKS, device_peaks
+        from benchmarks.gpu import main as gpu_main
+
+        if expected is not None and device_peaks(expected) is None:
+            _fail(f"--expected {expected!r}: known devices: {', '.join(p.name for p in DEVICE_PEAKS)}")
+
+        gpu_report = gpu_main(
+            None if json_file is None else str(json_file),
+            dry_run=dry_run,
+            budget_s=budget_s,
+            expected=expected,
+            console=console,
+        )
+        if any(r["status"] == "error" for r in gpu_report["rows"]):
+            raise typer.Exit(1)
+        return
+    if dry_run or expected is not None:
+        _fail("rlvsim bench: --dry-run and --expected are options of --gpu")
     from benchmarks.harness import WORKLOAD_NAMES
     from benchmarks.harness import main as bench_main
 
     bad = [w for w in (only or []) if w not in WORKLOAD_NAMES]
     if bad:
         _fail(f"--only: unknown workload {bad[0]!r}; allowed: {', '.join(WORKLOAD_NAMES)}")
-    report = bench_main(None if json_file is None else str(json_file), quick, only or None, console=console)
+    try:
+        report = bench_main(
+            None if json_file is None else str(json_file),
+            quick,
+            only or None,
+            console=console,
+            alongside=None if alongside is None else str(alongside),
+            baseline=None if baseline is None else str(baseline),
+            record_baseline=record_baseline,
+        )
+    except ValueError as e:
+        _fail(f"rlvsim bench: {e}")
     if any("error" in r for r in report["workloads"]):
         raise typer.Exit(1)
 

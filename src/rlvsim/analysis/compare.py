@@ -59,12 +59,16 @@ def compare(
     t_start: float = 2.0,
     progress: Callable[[str], None] | None = None,
     params: Mapping[str, Mapping[str, Any] | str | Path] | None = None,
+    precision: str | None = None,
 ) -> Comparison:
     """Fly each scenario (shipped name, path or ``Scenario``) with each controller.
 
     ``params``: controller -> its parameters (dict or TOML path), instead of the scenarios'
-    ``[controllers.<name>]``. ``progress(label)`` is called before each run. With ``out``,
-    writes the files listed in the module docstring. Returns a :class:`Comparison`."""
+    ``[controllers.<name>]``. ``precision``: the runs' arithmetic, ``float64`` or
+    ``float32`` (default: each scenario's; docs/precision.md); the metrics'
+    ``attrs["precision"]`` is scenario name -> the arithmetic it was flown in.
+    ``progress(label)`` is called before each run. With ``out``, writes the files listed
+    in the module docstring. Returns a :class:`Comparison`."""
     import pandas as pd
 
     from rlvsim.config import InputError
@@ -72,6 +76,8 @@ def compare(
     from rlvsim.sim.run import simulate
 
     loaded = [s if isinstance(s, Scenario) else load_scenario(s) for s in scenarios]
+    if precision is not None:
+        loaded = [sc.with_precision(precision) for sc in loaded]
     for sc in loaded:
         if not 0.0 <= t_start < sc.spec.simulation.duration:
             raise InputError(
@@ -106,6 +112,7 @@ def compare(
             if out is not None:
                 files.append(result.to_netcdf(out / f"{sc.name}_{result.controller}.nc"))
     metrics = with_units(pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=COLUMNS))
+    metrics.attrs["precision"] = {sc.name: sc.spec.simulation.precision for sc in loaded}
     if out is not None:
         if progress:
             progress("figures and report")
@@ -176,10 +183,13 @@ def write_outputs(metrics, runs: dict, out: Path) -> list[Path]:
             fig.savefig(path, dpi=DPI)
             figures.append(path)
     shown = metrics[COLUMNS].rename(columns={c: f"{c} ({UNITS[c]})" for c in UNITS})
+    flown_in = metrics.attrs.get("precision", {})
+    arithmetic = ", ".join(dict.fromkeys(flown_in.values())) if flown_in else "float64"
     notes = (
         "Every scenario flown with every controller; metrics per channel over t >= the window start "
         "(docs/metrics.md). Deflection metrics are judged on the commanded deflection, before the "
-        "actuator's limiter. NaN where a metric does not apply; the `reason` column says why."
+        "actuator's limiter. NaN where a metric does not apply; the `reason` column says why. "
+        f"Flown in {arithmetic} (docs/precision.md)."
     )
     report = write_report(
         out,

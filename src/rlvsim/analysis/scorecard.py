@@ -557,10 +557,12 @@ def write_scorecard(card: Scorecard, out, suite_name: str, evaluation=None) -> d
         paths[name] = out / f"{name}.csv"
         df.to_csv(paths[name], index=False)
     weights = ", ".join(f"{k} {v:g}" for k, v in card.weights.items())
+    # the runs' arithmetic (docs/precision.md), where the evaluation is known
+    arithmetic = f"Flown in {evaluation.precision} (docs/precision.md)." if evaluation is not None else ""
     md = [
         f"# Scorecard: {suite_name}",
         "",
-        f"Score weights: {weights}.",
+        f"Score weights: {weights}." + (f" {arithmetic}" if arithmetic else ""),
         "",
         "## Ranking",
         "",
@@ -621,7 +623,7 @@ def write_scorecard(card: Scorecard, out, suite_name: str, evaluation=None) -> d
         f"<p>Score weights: {html.escape(weights)}.</p>",
     ]
     if evaluation is not None:
-        page.append(f"<p>{evaluation.runs} runs in {evaluation.wall_s:.0f} s.</p>")
+        page.append(f"<p>{evaluation.runs} runs in {evaluation.wall_s:.0f} s. {html.escape(arithmetic)}</p>")
     page += [
         "<h2>Leaderboard</h2>",
         table(card.ranking, list(card.ranking.columns)),

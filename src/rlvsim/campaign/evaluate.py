@@ -40,6 +40,8 @@ class CaseStore:
     without: str | None
     store: str
     wall_s: float
+    #: the arithmetic its runs were flown in (``rlvsim.sim.precision``)
+    precision: str = "float64"
 
 
 @dataclasses.dataclass
@@ -50,6 +52,8 @@ class Evaluation:
     cases: list[CaseStore]
     wall_s: float
     runs: int
+    #: the arithmetic of its cases: one precision, or those of its cases (``float64, float32``)
+    precision: str = "float64"
 
     def to_json(self) -> str:
         return json.dumps(dataclasses.asdict(self), indent=2)
@@ -154,6 +158,7 @@ def evaluate(
         cases=cases,
         wall_s=time.perf_counter() - t0,
         runs=int(np.sum([c.runs for *_, c in plan])),
+        precision=", ".join(dict.fromkeys(c.precision for c in cases)) or "float64",
     )
     (out / "evaluation.json").write_text(ev.to_json())
     return ev
@@ -171,7 +176,14 @@ def _fly(plan, out: Path, controllers, workers, scheduler, progress, cases, on_c
         # a controller that cannot be set up for a case fails its runs there (Status.SETUP_FAILED), the rest fly
         run_campaign(campaign, path, workers=workers, scheduler=scheduler, progress=progress, keep_setup_errors=True)
         cases.append(
-            CaseStore(entry=entry.name, level=level, without=without, store=str(path), wall_s=time.perf_counter() - t)
+            CaseStore(
+                entry=entry.name,
+                level=level,
+                without=without,
+                store=str(path),
+                wall_s=time.perf_counter() - t,
+                precision=campaign.scenario.spec.simulation.precision,
+            )
         )
         if on_case is not None:
             on_case(cases[-1])

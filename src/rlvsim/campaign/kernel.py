@@ -194,6 +194,8 @@ class CampaignKernel:
         self._fn = jax.jit(jax.vmap(self._one, in_axes=(None, None, 0, 0)))
         self._loop_arg = replace(self.loop, meta=None)
         self._reduce_fn = jax.jit(self._reduce)
+        #: a float32 kernel's executables, compiled ahead of time: batch shape -> (executable, its inputs)
+        self._narrow_runs: dict[tuple, tuple] = {}
 
     def _one(self, base_loop, base, values, run_index):
         loop, applied = run_loop_of(self.campaign, base_loop, base, values, run_index, self.own_start)
@@ -244,6 +246,29 @@ class CampaignKernel:
             "metrics": {k: metrics[k] for k in STORED_METRICS},
         }
 
+    def _run_narrow(self, values_si: np.ndarray, idx: np.ndarray):
+        """The batch's records flown in the loop's 32-bit precision.
+
+        ``arithmetic`` clears JAX's caches as it is entered and left, so that a ``jit``
+        called in it traces again each time: the kernel would be traced for every chunk
+        (and its float64 reduction after it). The program is instead compiled ahead of
+        time, once per batch shape, in the float32 context (``lower(...).compile()``), with
+        its loop and base inputs cast and placed on the device; the executable and those
+        inputs are kept on the kernel, and every later chunk of that shape calls it
+        outside the context: no trace, no cache cleared (tests/test_precision.py)."""
+        p = self.spec.precision
+        key = values_si.shape
+        if key not in self._narrow_runs:
+            with arithmetic(p):
+                # device arrays in 32 bits (Python numbers of the trees too), the types compiled for
+                consts = jax.tree_util.tree_map(jnp.asarray, to_run((self._loop_arg, self.base), p))
+                v, i = to_run((values_si, idx), p)
+                compiled = self._fn.lower(*consts, jnp.asarray(v), jnp.asarray(i)).compile()
+            self._narrow_runs[key] = (compiled, consts)
+        compiled, consts = self._narrow_runs[key]
+        v, i = to_run((values_si, idx), p)
+        return compiled(*consts, v, i)
+
     def __call__(self, values_si: np.ndarray, run_indices: np.ndarray, pad_to: int = 0) -> dict:
         """Fly the runs whose draws are ``values_si`` (B, n_draws); NumPy records out.
 
@@ -256,11 +281,10 @@ class CampaignKernel:
         if lanes > n:  # pad with copies of the first run; their results are dropped
             values_si = np.concatenate([values_si, np.repeat(values_si[:1], lanes - n, axis=0)])
             idx = np.concatenate([idx, np.repeat(idx[:1], lanes - n)])
-        p = self.spec.precision
-        with arithmetic(p):  # a float32 campaign flies in 32 bits; its metrics are reduced in 64
-            out = self._fn(to_run(self._loop_arg, p), to_run(self.base, p), jnp.asarray(values_si), jnp.asarray(idx))
-        if p != "float64":
-            out = to_host(out)
+        if self.spec.precision == "float64":
+            out = self._fn(self._loop_arg, self.base, jnp.asarray(values_si), jnp.asarray(idx))
+        else:  # a float32 campaign flies in 32 bits; its metrics are reduced in 64
+            out = to_host(self._run_narrow(values_si, idx))
         out = self._reduce_fn(out, jnp.asarray(self.deflection_limits_deg))
         out = jax.tree_util.tree_map(lambda a: np.asarray(a)[:n], out)
         out["t"] = out["t"][0]

@@ -620,7 +620,11 @@ class Campaign:
 
 #: fields added to the input schemas since the store format, by section, with their
 #: defaults: at the default they are left out of a campaign's fingerprint
-ADDED_FIELDS: dict[str, dict[str, Any]] = {"realism": {"off": []}}
+ADDED_FIELDS: dict[str, dict[str, Any]] = {
+    "realism": {"off": []},
+    "campaign": {"precision": None},
+    "simulation": {"precision": "float64"},
+}
 
 
 def _without_added(dump):

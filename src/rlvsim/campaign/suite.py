@@ -4,7 +4,9 @@ the weights of an overall score.
 A suite file holds:
 
 * ``[suite]``: its name, the seed, the runs of each entry (``--runs`` replaces it), the
-  start of the tracking-error window (``metrics_start``, after settling);
+  start of the tracking-error window (``metrics_start``, after settling), the arithmetic
+  of every case (``precision``: ``float64`` or ``float32``; ``--precision`` replaces it;
+  refused on a round Earth, naming the entry);
 * ``[levels.<name>]``: named bundles of non-ideal components, each a scenario's
   ``[realism]`` table (``rlvsim.realism``; docs/realism.md); an empty table is the ideal
   flight. ``include = ["flight"]`` starts a level from others (later keys win);
@@ -27,7 +29,7 @@ Everything is checked when the file loads, each problem named by its field
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 from pydantic import Field, field_validator, model_validator
 
@@ -73,6 +75,9 @@ class SuiteInfo(Strict):
     ablation_runs: int | None = Field(default=None, ge=1, le=1_000_000)
     #: store each run's histories every this many seconds, for the report's envelopes
     history_interval: Annotated[float | None, quantity("time", gt=0, le=1e5)] = None
+    #: the arithmetic of every case (``rlvsim.sim.precision``; docs/precision.md); default
+    #: each entry's scenario's
+    precision: Literal["float64", "float32"] | None = None
 
     _name = field_validator("name")(check_name)
 
@@ -260,6 +265,8 @@ class Suite:
             "chunk_size": s.chunk_size,
             "controller_params": {k: str(Path(v).resolve()) for k, v in (controller_params or {}).items()},
         }
+        if s.precision is not None:  # absent: each scenario's, and the campaign of a suite without the field
+            info["precision"] = s.precision
         if entry.duration is not None:
             info["duration"] = q(entry.duration, "s")
         start = entry.metrics_start if entry.metrics_start is not None else s.metrics_start
@@ -293,6 +300,9 @@ class Suite:
             sc.realism(1.0 / sc.spec.controller.sample_rate, sc.plant_params())
             return campaign
         except InputError as err:
+            refused = None if err.problems else self._float32_refused(data, index, entry)
+            if refused is not None:
+                raise refused from None
             if not err.problems:
                 raise
             from rlvsim.config import _format
@@ -302,15 +312,33 @@ class Suite:
             ]
             raise InputError(_format(source, problems), source=source, problems=problems) from None
 
+    def _float32_refused(self, data: dict, index: int, entry: SuiteEntry) -> InputError | None:
+        """The suite's ``precision = "float32"`` refused for entry ``index``, whose scenario
+        is on a round Earth (``float32_refusal``: the reason), or None."""
+        if data["campaign"].get("precision") != "float32":
+            return None
+        from rlvsim.scenario import load_scenario
+        from rlvsim.scenario.schema import float32_refusal
+
+        problem = float32_refusal(load_scenario(data["campaign"]["scenario"]).spec.earth.model)
+        if problem is None:
+            return None
+        return InputError.at(
+            self.source, "suite.precision", f"entry[{index}] ({entry.name!r}, scenario {entry.scenario!r}): {problem}"
+        )
+
 
 def shipped_suites() -> list[str]:
     return shipped_names("suites")
 
 
-def load_suite(name_or_path: str | Path, runs: int | None = None) -> Suite:
+def load_suite(name_or_path: str | Path, runs: int | None = None, precision: str | None = None) -> Suite:
     """Load and check a suite file (a path, or a shipped name such as ``reentry-v1``);
-    ``runs`` replaces every entry's runs."""
+    ``runs`` replaces every entry's runs; ``precision`` replaces ``suite.precision``
+    (validated as the file's would be)."""
     path = resolve_shipped(name_or_path, ("suites",), "suite")
     data = load_toml(path)
+    if precision is not None and isinstance(data.get("suite"), dict):
+        data = {**data, "suite": {**data["suite"], "precision": precision}}
     spec = validate(SuiteFile, data, str(path))
     return Suite(spec, data, base_dir=path.parent.resolve(), source=str(path), runs=runs)

@@ -214,7 +214,7 @@ class Gyro(Component):
             bias_instability=v(s.bias_instability),
             bias_correlation_time=v(s.bias_correlation_time),
             scale_factor=v(s.scale_factor),
-            misalignment=float(s.misalignment) * _OFF_DIAGONAL,
+            misalignment=jnp.asarray(float(s.misalignment) * _OFF_DIAGONAL),
             quantization=jnp.asarray(float(s.quantization), dtype=jnp.float64),
         )
         return cls(hold=hold, period=period, bias_step=hold * dt), params
