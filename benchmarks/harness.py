@@ -120,6 +120,22 @@ WORKLOADS: tuple[Workload, ...] = (
         timeout_s=3600.0,
     ),
     Workload(
+        "float32",
+        "float32 against float64: case-2 campaign batches (CAFHC, PID) in both, runs/min and their ratio; "
+        "accuracy of the paper cases' metrics and of the NESC check cases",
+        "float32_against_float64",
+        {"batch": 64, "duration_s": 0.2, "repeats": 2, "nesc_cases": 16},
+        {"batch": 16, "duration_s": 0.05, "repeats": 1, "nesc_cases": 2, "paper_duration_s": 3.0},
+        {
+            "batch": 2,
+            "duration_s": 0.02,
+            "repeats": 1,
+            "nesc_cases": 1,
+            "paper_duration_s": 0.5,
+            "controllers": ("pid",),
+        },
+    ),
+    Workload(
         "campaign_alongside",
         "case 2, CAFHC and PID: batched runs per minute per core against an older version installed "
         "alongside (--alongside DIR), side by side; this version also in float32",
@@ -571,6 +587,35 @@ def summary_rows(record: dict) -> list[tuple[str, str, str]]:
         )
     if name == "campaign":
         return [(f"batch {b['batch']}: runs/min (25-s runs)", _fmt(b["runs_per_min_25s"]), "") for b in r["batches"]]
+    if name == "float32":
+        rows = [
+            (
+                f"{c['controller']}, batch {c['batch']}: runs/min (25-s runs) in float32; ratio: to float64's "
+                f"{_fmt(c['float64_runs_per_min_25s'])}",
+                _fmt(c["float32_runs_per_min_25s"]),
+                _fmt(c["float32_to_float64"]),
+            )
+            for c in r["speed"]
+        ]
+        rows.append(
+            (
+                f"paper cases 1, 2 ({r['paper_duration_s']:g} s): largest relative difference of a metric",
+                _fmt(r["paper_largest_relative_difference"]),
+                "",
+            )
+        )
+        for case, n in r["nesc"].items():
+            a, b = n["float64"], n["float32"]
+            rows.append(
+                (
+                    f"NESC {case}: variables within the NASA spread in float32 (float64: "
+                    f"{a.get('within', a['status'])} of {a.get('compared', '?')}); altitude "
+                    f"{_fmt(n.get('altitude_ft_difference'), 'ft')} from float64's",
+                    str(b.get("within", b["status"])),
+                    "",
+                )
+            )
+        return rows
     if name == "campaign_alongside":
         if "skipped" in r:
             return [("skipped", r["skipped"], "")]

@@ -71,12 +71,15 @@ def paper_metrics(duration: float | None = None) -> list[dict]:
     from rlvsim.scenario import load_scenario
 
     rows = []
+    # the workbench's window starts at 2 s; a run too short for it (a smoke test) starts it halfway
+    t_start = 2.0 if duration is None or duration > 4.0 else duration / 2.0
     for name in ("case1", "case2"):
         sc = load_scenario(name)
         if duration is not None:
             sc = sc.with_duration(duration)
         tables = {
-            p: compare([sc.with_precision(p)], ["cafhc", "pid"], t_start=2.0).metrics for p in ("float64", "float32")
+            p: compare([sc.with_precision(p)], ["cafhc", "pid"], t_start=t_start).metrics
+            for p in ("float64", "float32")
         }
         a, b = tables["float64"], tables["float32"]
         for col in ("ise", "iae", "itae", "max_abs_error", "rms_error", "total_variation"):

@@ -427,16 +427,13 @@ import rlvsim
 from rlvsim._cache import enable_compilation_cache
 enable_compilation_cache()
 t_import = time.perf_counter()
-from rlvsim.sim.run import simulate
-t_modules = time.perf_counter()
 calls = []
 for _ in range(int(sys.argv[2])):
     t = time.perf_counter()
-    result = simulate(sys.argv[1], sys.argv[3])
+    result = rlvsim.simulate(sys.argv[1], sys.argv[3])  # the first call imports what it needs
     calls.append(time.perf_counter() - t)
     assert result.status == 0, result.status
-print(sys.argv[4] + json.dumps({"import_rlvsim_s": t_import - t0, "import_sim_s": t_modules - t_import,
-                                "calls_s": calls}), flush=True)
+print(sys.argv[4] + json.dumps({"import_rlvsim_s": t_import - t0, "calls_s": calls}), flush=True)
 """
 
 
@@ -470,10 +467,10 @@ def closed_loop_cold(
 
     Then, with that warm cache, ``processes`` fresh processes each call
     ``rlvsim.simulate(SCENARIO, controller)`` three times: ``first_call_s`` is the first
-    call (the median over the processes), ``warm_call_s`` the best later one, and
-    ``first_to_warm`` their ratio, the issue's cold-start measure (at most 3); the
-    imports before the call are timed apart (``import_rlvsim_s``: ``import rlvsim``, JAX
-    included)."""
+    call (the median over the processes; the modules it imports on first use included),
+    ``warm_call_s`` the best later one, and ``first_to_warm`` their ratio, the issue's
+    cold-start measure (at most 3); ``import rlvsim`` (JAX included) before the first call
+    is timed apart (``import_rlvsim_s``)."""
     import resource
 
     with tempfile.TemporaryDirectory(prefix="rlvsim-bench-") as tmp:
@@ -524,7 +521,6 @@ def closed_loop_cold(
         "warm_call_s": warm,
         "first_to_warm": float(np.median(firsts)) / warm,
         "import_rlvsim_s": float(np.median([ph["import_rlvsim_s"] for ph in phases])),
-        "import_sim_s": float(np.median([ph["import_sim_s"] for ph in phases])),
         "command_warm_cache_to_warm_call": runs["warm_cache"]["wall_s"] / warm,
         "scenario": scenario,
         "duration_s": duration_s if duration_s is not None else PAPER_DURATION_S,
@@ -649,6 +645,63 @@ def _campaign_batches(sc, loop, batch_sizes, duration_s, seed, repeats, precisio
         "note": f"runs of {duration_s:g} s timed, runs per minute scaled to {PAPER_DURATION_S:g}-s runs",
         "batches": rows,
         "best_runs_per_min_25s": max(r["runs_per_min_25s"] for r in rows),
+    }
+
+
+# ----------------------------------------------------------------------------- float32 against float64
+def float32_against_float64(
+    controllers=("cafhc", "pid"),
+    batch: int = 64,
+    duration_s: float = 0.2,
+    repeats: int = 2,
+    nesc_cases: int = 16,
+    paper_duration_s: float | None = None,
+) -> dict:
+    """The float32 mode against float64 (docs/precision.md), in one process.
+
+    Speed: the case-2 campaign batch (``campaign_throughput``, ``batch`` runs of
+    ``duration_s`` scaled to 25 s) of each controller in both arithmetics, and the ratio
+    float32 / float64 of runs per minute. Accuracy (``benchmarks.precision_accuracy``): the
+    paper's cases 1 and 2 with CAFHC and PID (``paper_duration_s``, default their 25 s),
+    the largest relative difference of each workbench metric; and the first ``nesc_cases``
+    NESC check cases (round Earth, where a file refuses float32), the variables within
+    the NASA tools' spread in each arithmetic."""
+    from benchmarks.precision_accuracy import nesc_cases as nesc_accuracy
+    from benchmarks.precision_accuracy import paper_metrics
+    from rlvsim.verify.reference import ALL_CASES
+
+    speed = []
+    for controller in controllers:
+        rates = {}
+        for precision in ("float64", "float32"):
+            r = campaign_throughput([batch], duration_s, controller=controller, repeats=repeats, precision=precision)
+            (row,) = r["batches"]
+            if row["completed"] != batch:
+                raise RuntimeError(f"{controller} in {precision}: {batch - row['completed']} runs failed")
+            rates[precision] = row["runs_per_min_25s"]
+        speed.append(
+            {
+                "controller": controller,
+                "batch": batch,
+                "float64_runs_per_min_25s": rates["float64"],
+                "float32_runs_per_min_25s": rates["float32"],
+                "float32_to_float64": rates["float32"] / rates["float64"],
+            }
+        )
+    paper = paper_metrics(paper_duration_s)
+    nesc = nesc_accuracy(ALL_CASES[:nesc_cases]) if nesc_cases else {}
+    return {
+        "duration_s": duration_s,
+        "scaled_to_s": PAPER_DURATION_S,
+        "speed": speed,
+        "paper_duration_s": paper_duration_s if paper_duration_s is not None else PAPER_DURATION_S,
+        "paper_metrics": paper,
+        "paper_largest_relative_difference": max(r["max_relative_difference"] for r in paper),
+        "nesc": {
+            case: {p: {k: v for k, v in rows[p].items() if k in ("status", "within", "compared")} for p in rows}
+            | {"altitude_ft_difference": rows.get("max_abs_difference", {}).get("altitudeMsl_ft")}
+            for case, rows in nesc.items()
+        },
     }
 
 

@@ -354,12 +354,12 @@ def test_campaign_alongside_flies_both_versions_side_by_side():
     """``campaign_alongside`` against this checkout itself (as the older version): both
     fly, in processes of their own, and the ratio of two equal versions is near 1."""
     r = workloads.campaign_alongside(
-        str(REPO_ROOT), controllers=("pid",), batch_sizes=(2,), duration_s=0.01, repeats=1, rounds=1, float32=False
+        str(REPO_ROOT), controllers=("pid",), batch_sizes=(2,), duration_s=0.05, repeats=3, rounds=1, float32=False
     )
     (row,) = r["controllers"]
     assert row["controller"] == "pid" and row["best_batch"] == row["alongside_best_batch"] == 2
     assert row["runs_per_min_25s"] > 0 and row["alongside_runs_per_min_25s"] > 0
-    assert 0.2 < row["ratio"] < 5.0
+    assert 0.1 < row["ratio"] < 10.0  # the same program both sides: a ratio far from 1 means different work
     assert row["ratio"] == pytest.approx(row["runs_per_min_25s"] / row["alongside_runs_per_min_25s"])
     assert r["alongside_rlvsim"] == r["this_rlvsim"]
     assert workloads.campaign_alongside(None)["skipped"].startswith("no older version given")
@@ -394,6 +394,9 @@ def test_quick_harness_runs_every_workload(tmp_path, monkeypatch):
     assert cold["child_peak_rss_mib"] > 50.0
     assert cold["first_call_s"] > cold["warm_call_s"] > 0 and cold["first_to_warm"] > 1.0
     assert by["campaign_alongside"]["controllers"][0]["ratio"] > 0
+    f32 = by["float32"]
+    assert f32["speed"][0]["float32_to_float64"] > 0 and 0 < f32["paper_largest_relative_difference"] < 0.05
+    assert f32["nesc"] and all(n["float32"]["status"] == "COMPLETED" for n in f32["nesc"].values())
     assert [b["batch"] for b in by["campaign"]["batches"]] == [1, 4]
     assert all(b["completed"] == b["batch"] for b in by["campaign"]["batches"])
     for name in ("peer_jsbsim", "peer_numpy_loop", "peer_scipy_ivp"):

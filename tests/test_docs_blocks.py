@@ -37,7 +37,7 @@ Commands (```bash blocks, ``$ `` lines of ```console blocks, inline `rlvsim ...`
     group's for an option before the subcommand). ``python -m benchmarks ...``: the
     harness's argparse ``--help`` exits 0 and lists every option used; another
     ``python -m benchmarks.<module>`` must exist. Commands of other tools (``OTHER_TOOLS``:
-    venv, pip, pytest, cd, dask) are set-up and not checked; a command of any other program
+    venv, pip, pytest, cd, dask, git, echo) are set-up and not checked; a command of any other program
     fails, so that a new kind of command is a decision. A line starting ``rlvsim `` or
     ``$ `` in a block of another language fails: commands go in ```bash blocks.
 
@@ -257,7 +257,7 @@ def misplaced_commands(text: str, page: str) -> list[str]:
 
 
 #: programs of other tools, shown for set-up (or to run a Dask cluster): not checked here
-OTHER_TOOLS = {"cd", "pip", "pip3", "dask"}
+OTHER_TOOLS = {"cd", "pip", "pip3", "dask", "git", "echo"}
 #: ``python -m`` modules of other tools
 OTHER_MODULES = {"venv", "pip", "pytest"}
 
