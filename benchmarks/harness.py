@@ -124,7 +124,7 @@ WORKLOADS: tuple[Workload, ...] = (
         "float32 against float64: case-2 campaign batches (CAFHC, PID) in both, runs/min and their ratio; "
         "accuracy of the paper cases' metrics and of the NESC check cases",
         "float32_against_float64",
-        {"batch": 64, "duration_s": 0.2, "repeats": 2, "nesc_cases": 16},
+        {"batch": 64, "duration_s": 0.2, "repeats": 2},
         {"batch": 16, "duration_s": 0.05, "repeats": 1, "nesc_cases": 2, "paper_duration_s": 3.0},
         {
             "batch": 2,
@@ -581,6 +581,18 @@ def summary_rows(record: dict) -> list[tuple[str, str, str]]:
                     _fmt(r["first_to_warm"]),
                 ),
                 ("warm `rlvsim.simulate` call", _fmt(r["warm_call_s"], "s"), ""),
+                (
+                    "the first call's time: trace / lower / compile or cache load (of it the load) / the warm "
+                    "call's work / the rest (Python: imports on first use, set-up, result)",
+                    " / ".join(
+                        _fmt(r["first_call_phases_s"][k])
+                        if k != "cache_load_s"
+                        else f"({_fmt(r['first_call_phases_s'][k])})"
+                        for k in ("trace_s", "lower_s", "compile_or_load_s", "cache_load_s", "warm_call_s", "rest_s")
+                    )
+                    + " s",
+                    "",
+                ),
             ]
             if "first_call_s" in r
             else []
@@ -713,6 +725,17 @@ def print_table(report: dict, console=None) -> None:
     )
 
 
+def machine_line(report: dict) -> str:
+    """One line that says where and when ``report`` was measured (for docs/benchmarks.md)."""
+    m = report["machine"]
+    v = m["versions"]
+    mode = " (smoke)" if report.get("smoke") else " (quick)" if report.get("quick") else ""
+    return (
+        f"Measured{mode} on {m['cpu_model']}, {m['usable_cores']} cores, {m['memory_gib']} GiB, "
+        f"Python {m['python']}, jax {v['jax']}, commit {(m.get('git_commit') or '?')[:9]}, {m['date_utc']}."
+    )
+
+
 def markdown_table(report: dict) -> str:
     """The table of ``print_table`` as Markdown (for docs/benchmarks.md)."""
     lines = ["| workload | measure | value | ratio | peak RSS |", "|---|---|---:|---:|---:|"]
@@ -834,7 +857,8 @@ def cli(argv: Sequence[str] | None = None) -> int:
     if args.worker:
         return _worker(args.worker, args.quick, args.smoke, args.resume)
     if args.markdown:
-        print(markdown_table(json.loads(Path(args.markdown).read_text())), end="")
+        report = json.loads(Path(args.markdown).read_text())
+        print(machine_line(report) + "\n\n" + markdown_table(report), end="")
         return 0
     try:
         report = main(

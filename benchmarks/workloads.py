@@ -427,14 +427,26 @@ import rlvsim
 from rlvsim._cache import enable_compilation_cache
 enable_compilation_cache()
 t_import = time.perf_counter()
+import jax.monitoring
+events = {}  # JAX's own timings of the first call: tracing, lowering, compilation or cache load
+jax.monitoring.register_event_duration_secs_listener(
+    lambda name, secs, **kw: events.__setitem__(name, events.get(name, 0.0) + secs) if len(calls) == 0 else None
+)
 calls = []
 for _ in range(int(sys.argv[2])):
     t = time.perf_counter()
     result = rlvsim.simulate(sys.argv[1], sys.argv[3])  # the first call imports what it needs
     calls.append(time.perf_counter() - t)
     assert result.status == 0, result.status
-print(sys.argv[4] + json.dumps({"import_rlvsim_s": t_import - t0, "calls_s": calls}), flush=True)
+print(sys.argv[4] + json.dumps({"import_rlvsim_s": t_import - t0, "calls_s": calls, "events": events}), flush=True)
 """
+#: the first call's phases that JAX times (``jax.monitoring``), by the name the report gives them
+_FIRST_CALL_EVENTS = {
+    "trace_s": "/jax/core/compile/jaxpr_trace_duration",
+    "lower_s": "/jax/core/compile/jaxpr_to_mlir_module_duration",
+    "compile_or_load_s": "/jax/core/compile/backend_compile_duration",
+    "cache_load_s": "/jax/compilation_cache/cache_retrieval_time_sec",
+}
 
 
 def _first_and_warm_calls(target: str, controller: str, env: dict, timeout_s: float, calls: int = 3) -> dict:
@@ -521,6 +533,13 @@ def closed_loop_cold(
         "warm_call_s": warm,
         "first_to_warm": float(np.median(firsts)) / warm,
         "import_rlvsim_s": float(np.median([ph["import_rlvsim_s"] for ph in phases])),
+        # where the first call's time goes (medians over the processes): JAX's phases, of
+        # which ``cache_load_s`` is part of ``compile_or_load_s``; the warm call's work; the
+        # rest (Python: modules imported on first use, validation, set-up, the result)
+        "first_call_phases_s": {
+            **{k: float(np.median([ph["events"].get(e, 0.0) for ph in phases])) for k, e in _FIRST_CALL_EVENTS.items()},
+            "warm_call_s": warm,
+        },
         "command_warm_cache_to_warm_call": runs["warm_cache"]["wall_s"] / warm,
         "scenario": scenario,
         "duration_s": duration_s if duration_s is not None else PAPER_DURATION_S,
@@ -532,6 +551,8 @@ def closed_loop_cold(
         result[f"{label}_cache_files_after"] = r["cache_files_after"]
     result["outputs"] = runs["warm_cache"]["outputs"]
     result["cache_speedup"] = runs["empty_cache"]["wall_s"] / runs["warm_cache"]["wall_s"]
+    ph = result["first_call_phases_s"]
+    ph["rest_s"] = result["first_call_s"] - ph["trace_s"] - ph["lower_s"] - ph["compile_or_load_s"] - warm
     return result
 
 
@@ -654,7 +675,7 @@ def float32_against_float64(
     batch: int = 64,
     duration_s: float = 0.2,
     repeats: int = 2,
-    nesc_cases: int = 16,
+    nesc_cases: int | None = None,
     paper_duration_s: float | None = None,
 ) -> dict:
     """The float32 mode against float64 (docs/precision.md), in one process.
@@ -663,9 +684,9 @@ def float32_against_float64(
     ``duration_s`` scaled to 25 s) of each controller in both arithmetics, and the ratio
     float32 / float64 of runs per minute. Accuracy (``benchmarks.precision_accuracy``): the
     paper's cases 1 and 2 with CAFHC and PID (``paper_duration_s``, default their 25 s),
-    the largest relative difference of each workbench metric; and the first ``nesc_cases``
-    NESC check cases (round Earth, where a file refuses float32), the variables within
-    the NASA tools' spread in each arithmetic."""
+    the largest relative difference of each workbench metric; and the NESC check cases
+    (round Earth, where a file refuses float32; all of them, or the first ``nesc_cases``),
+    the variables within the NASA tools' spread in each arithmetic."""
     from benchmarks.precision_accuracy import nesc_cases as nesc_accuracy
     from benchmarks.precision_accuracy import paper_metrics
     from rlvsim.verify.reference import ALL_CASES
@@ -689,7 +710,7 @@ def float32_against_float64(
             }
         )
     paper = paper_metrics(paper_duration_s)
-    nesc = nesc_accuracy(ALL_CASES[:nesc_cases]) if nesc_cases else {}
+    nesc = nesc_accuracy(ALL_CASES if nesc_cases is None else ALL_CASES[:nesc_cases]) if nesc_cases != 0 else {}
     return {
         "duration_s": duration_s,
         "scaled_to_s": PAPER_DURATION_S,

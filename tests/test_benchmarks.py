@@ -393,6 +393,8 @@ def test_quick_harness_runs_every_workload(tmp_path, monkeypatch):
     assert cold["empty_cache_cache_files_after"] >= 1 and "case1_cafhc.nc" in cold["outputs"]
     assert cold["child_peak_rss_mib"] > 50.0
     assert cold["first_call_s"] > cold["warm_call_s"] > 0 and cold["first_to_warm"] > 1.0
+    ph = cold["first_call_phases_s"]
+    assert ph["trace_s"] > 0 and ph["lower_s"] > 0 and ph["compile_or_load_s"] >= ph["cache_load_s"] > 0
     assert by["campaign_alongside"]["controllers"][0]["ratio"] > 0
     f32 = by["float32"]
     assert f32["speed"][0]["float32_to_float64"] > 0 and 0 < f32["paper_largest_relative_difference"] < 0.05
@@ -462,3 +464,4 @@ def test_evaluate_suite_resumes_its_ledger_after_a_cut_off(tmp_path, monkeypatch
         workloads.evaluate_suite(**{**args, "runs": 3})
     with pytest.raises(ValueError, match="resume needs out"):
         workloads.evaluate_suite(**{**args, "out": None})
+
