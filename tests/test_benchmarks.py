@@ -465,3 +465,13 @@ def test_evaluate_suite_resumes_its_ledger_after_a_cut_off(tmp_path, monkeypatch
     with pytest.raises(ValueError, match="resume needs out"):
         workloads.evaluate_suite(**{**args, "out": None})
 
+
+def test_the_pages_recorded_baseline_is_the_report_on_record():
+    """docs/benchmarks.md's "The recorded baseline" is ``python -m benchmarks --markdown``
+    of ``benchmarks/results/baseline.json`` (the report that later runs compare with):
+    no number of it typed by hand."""
+    report = json.loads(harness.BASELINE_REPORT.read_text())
+    page = (REPO_ROOT / "docs" / "benchmarks.md").read_text()
+    assert harness.machine_line(report) in page
+    assert harness.markdown_table(report) in page
+    assert not report["smoke"] and not report["quick"] and "against_baseline" not in report
