@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -22,3 +23,13 @@ def scenario_with(name_or_path: str | Path, duration: float | None = None):
     if duration is not None:
         data.setdefault("simulation", {})["duration"] = {"value": float(duration), "unit": "s"}
     return scenario_from_dict(data, base_dir=path.parent, source=str(path))
+
+
+def write_report(report: dict, path: str | Path, console=None, verb: str = "wrote") -> Path:
+    """Write a benchmark report as indented JSON (its folder made), and say so on ``console``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(report, indent=2) + "\n")
+    if console is not None:
+        console.print(f"{verb} {path}")
+    return path

@@ -76,6 +76,8 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.common import write_report
+
 SCHEMA = "rlvsim-gpu-bench/1"
 PAPER_DURATION_S = 25.0  # s, the paper's runs: rates are scaled to runs of this length
 SCENARIO = "case2"
@@ -357,25 +359,16 @@ def _prepared_loop(controller: str, duration_s: float):
 def campaign_program(loop, controller: str, precision: str, duration_s: float, seed: int = 0) -> Program:
     """The batched closed loop of ``campaign_throughput``; call under ``arithmetic(precision)``."""
     import jax
-    import jax.numpy as jnp
 
-    from benchmarks.workloads import _batched_states
-    from rlvsim._pytree import replace
-    from rlvsim.sim.closed_loop import run as run_loop
+    from benchmarks.workloads import campaign_inputs, campaign_run
     from rlvsim.sim.precision import to_run
 
     loop = to_run(loop, precision)
-    spec, p, x0 = loop.spec, loop.plant, loop.x0
-
-    def one(density_scale, x_init):
-        rec = run_loop(replace(loop, plant=replace(p, density_scale=density_scale), x0=x_init))
-        meas = rec.outputs
-        return rec.status, jnp.stack([meas.roll, meas.pitch, meas.yaw], axis=-1)
+    spec = loop.spec
+    one = campaign_run(loop)
 
     def inputs(batch: int) -> tuple:
-        rng = np.random.default_rng(seed)
-        scales = jnp.asarray(to_run(rng.uniform(0.9, 1.1, batch), precision))
-        return scales, to_run(_batched_states(x0, batch, seed=seed + 1), precision)
+        return campaign_inputs(loop.x0, batch, precision, seed)
 
     return Program(
         workload=controller,
@@ -977,10 +970,7 @@ def main(
         report = measure(DRY_RUN if dry_run else FULL, budget_s, expected, status.update, started)
     print_report(report, console)
     if json_path is not None:
-        path = Path(json_path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(report, indent=2) + "\n")
-        console.print(f"wrote {path}")
+        write_report(report, json_path, console)
     return report
 
 

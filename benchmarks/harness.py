@@ -27,7 +27,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from benchmarks.common import REPO_ROOT
+from benchmarks.common import REPO_ROOT, write_report
 
 SCHEMA = "rlvsim-bench/1"
 _RESULT_MARK = "@@RLVSIM-BENCH-RESULT@@"
@@ -812,14 +812,10 @@ def main(
         report["against_baseline"] = against_baseline(report, then, str(baseline_path))
         print_against_baseline(report["against_baseline"], console)
     if record_baseline:
-        baseline_path.parent.mkdir(parents=True, exist_ok=True)
-        baseline_path.write_text(json.dumps(report, indent=2) + "\n")
+        write_report(report, baseline_path)
         console.print(f"recorded {baseline_path} as the baseline of the next reports")
     if json_path is not None:
-        path = Path(json_path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(report, indent=2) + "\n")
-        console.print(f"wrote {path}")
+        write_report(report, json_path, console)
     return report
 
 

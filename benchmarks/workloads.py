@@ -452,17 +452,23 @@ _FIRST_CALL_EVENTS = {
 def _first_and_warm_calls(target: str, controller: str, env: dict, timeout_s: float, calls: int = 3) -> dict:
     """``rlvsim.simulate(target, controller)`` called ``calls`` times in a fresh process
     (the persistent cache of ``env``): its imports, the first call and the warm ones."""
-    proc = subprocess.run(
+    return _marked_child(
         [sys.executable, "-c", _PHASES_CHILD, target, str(calls), controller, _PHASES_MARK],
+        _PHASES_MARK,
+        "simulate in a fresh process",
         env=env,
-        capture_output=True,
-        text=True,
-        timeout=timeout_s,
+        timeout_s=timeout_s,
     )
+
+
+def _marked_child(cmd: list[str], mark: str, what: str, timeout_s: float, **popen) -> dict:
+    """Run ``cmd`` and return the JSON of its stdout line that starts with ``mark``; a child
+    that prints none fails, naming ``what`` with its exit status and its last output."""
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s, **popen)
     for line in proc.stdout.splitlines():
-        if line.startswith(_PHASES_MARK):
-            return json.loads(line[len(_PHASES_MARK) :])
-    raise RuntimeError(f"simulate in a fresh process failed ({proc.returncode}): {proc.stderr[-2000:]}")
+        if line.startswith(mark):
+            return json.loads(line[len(mark) :])
+    raise RuntimeError(f"{what}: exit status {proc.returncode}: {(proc.stderr or proc.stdout)[-2000:]}")
 
 
 def closed_loop_cold(
@@ -624,29 +630,47 @@ def campaign_throughput(
     return {"controller": controller, "precision": precision, **out}
 
 
-def _campaign_batches(sc, loop, batch_sizes, duration_s, seed, repeats, precision) -> dict:
-    import jax
+def campaign_run(loop):
+    """``one(density_scale, x_init) -> (status, attitude (n, 3))``: one run of the campaign
+    program of ``loop`` (already in its precision), with that air density scale and
+    initial state; ``jax.vmap`` it for a batch (``campaign_inputs``)."""
     import jax.numpy as jnp
 
     from rlvsim._pytree import replace
     from rlvsim.sim.closed_loop import run as run_loop
-    from rlvsim.sim.precision import to_run
-
-    loop = to_run(loop, precision)
-    spec, p, x0 = loop.spec, loop.plant, loop.x0
 
     def one(density_scale, x_init):
-        rec = run_loop(replace(loop, plant=replace(p, density_scale=density_scale), x0=x_init))
+        rec = run_loop(replace(loop, plant=replace(loop.plant, density_scale=density_scale), x0=x_init))
         meas = rec.outputs
         return rec.status, jnp.stack([meas.roll, meas.pitch, meas.yaw], axis=-1)
 
-    fn = jax.jit(jax.vmap(one))
+    return one
+
+
+def campaign_inputs(x0, batch: int, precision: str, seed: int = 0) -> tuple:
+    """The batch's inputs of ``campaign_run``: density scales uniform in 0.9-1.1 and initial
+    states whose body rates are spread by 0.01 rad/s, in ``precision``."""
+    import jax.numpy as jnp
+
+    from rlvsim.sim.precision import to_run
+
+    rng = np.random.default_rng(seed)
+    scales = jnp.asarray(to_run(rng.uniform(0.9, 1.1, batch), precision))
+    return scales, to_run(_batched_states(x0, batch, seed=seed + 1), precision)
+
+
+def _campaign_batches(sc, loop, batch_sizes, duration_s, seed, repeats, precision) -> dict:
+    import jax
+
+    from rlvsim.sim.precision import to_run
+
+    loop = to_run(loop, precision)
+    spec = loop.spec
+    fn = jax.jit(jax.vmap(campaign_run(loop)))
     n_samples = spec.n_blocks * spec.save_every
     rows = []
     for batch in batch_sizes:
-        rng = np.random.default_rng(seed)
-        scales = jnp.asarray(to_run(rng.uniform(0.9, 1.1, batch), precision))
-        xb = to_run(_batched_states(x0, batch, seed=seed + 1), precision)
+        scales, xb = campaign_inputs(loop.x0, batch, precision, seed)
         first, best, (status, _att) = _timed(fn, scales, xb, repeats=repeats)
         runs_per_s_25 = batch / best * (duration_s / PAPER_DURATION_S)
         rows.append(
@@ -752,18 +776,14 @@ def _alongside_run(checkout: Path, python: str, kwargs: dict, cpu: int, timeout_
     in a fresh process pinned to ``cpu``, with that version's own ``benchmarks``."""
     path = [str(checkout)] + ([] if python != sys.executable else [str(checkout / "src")])
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(path))
-    proc = subprocess.run(
+    return _marked_child(
         [python, "-c", _ALONGSIDE_CHILD, json.dumps(kwargs), str(cpu), _ALONGSIDE_MARK],
+        _ALONGSIDE_MARK,
+        str(checkout),
+        timeout_s=timeout_s,
         cwd=checkout,
         env=env,
-        capture_output=True,
-        text=True,
-        timeout=timeout_s,
     )
-    for line in proc.stdout.splitlines():
-        if line.startswith(_ALONGSIDE_MARK):
-            return json.loads(line[len(_ALONGSIDE_MARK) :])
-    raise RuntimeError(f"{checkout}: exit status {proc.returncode}: {(proc.stderr or proc.stdout)[-2000:]}")
 
 
 def _checkout_commit(checkout: Path) -> str | None:
