@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.common import scenario_with
+from benchmarks.common import REPO_ROOT, scenario_with
 
 PAPER_DURATION_S = 25.0  # s, the paper's runs
 
@@ -816,7 +816,7 @@ def campaign_alongside(
     other = Path(checkout).resolve()
     if not (other / "benchmarks" / "workloads.py").is_file():
         raise ValueError(f"--alongside {other}: not an rlvsim checkout (no benchmarks/workloads.py)")
-    here = Path(__file__).resolve().parents[1]
+    here = REPO_ROOT
     cpu = min(os.sched_getaffinity(0))
     base = {"batch_sizes": list(batch_sizes), "duration_s": duration_s, "repeats": repeats}
     best: dict[tuple[str, str, str], dict] = {}

@@ -294,15 +294,14 @@ class Suite:
         data = self.campaign_dict(entry, level, controllers, realism, controller_params)
         index = [e.name for e in self.spec.entry].index(entry.name)
         source = f"{self.source}: entry[{index}] at level {level!r}"
+        if data["campaign"].get("precision") == "float32":
+            self._check_float32(data["campaign"]["scenario"], index, entry)
         try:
             campaign = campaign_from_dict(data, base_dir=None, source=source)
             sc = campaign.scenario  # the components' checks that need the sample period, here rather than mid-run
             sc.realism(1.0 / sc.spec.controller.sample_rate, sc.plant_params())
             return campaign
         except InputError as err:
-            refused = None if err.problems else self._float32_refused(data, index, entry)
-            if refused is not None:
-                raise refused from None
             if not err.problems:
                 raise
             from rlvsim.config import _format
@@ -312,20 +311,19 @@ class Suite:
             ]
             raise InputError(_format(source, problems), source=source, problems=problems) from None
 
-    def _float32_refused(self, data: dict, index: int, entry: SuiteEntry) -> InputError | None:
-        """The suite's ``precision = "float32"`` refused for entry ``index``, whose scenario
-        is on a round Earth (``float32_refusal``: the reason), or None."""
-        if data["campaign"].get("precision") != "float32":
-            return None
+    def _check_float32(self, scenario: str, index: int, entry: SuiteEntry) -> None:
+        """Refuse the suite's ``precision = "float32"`` for entry ``index`` if its scenario is
+        on a round Earth (``float32_refusal``: the reason), naming the suite's field."""
         from rlvsim.scenario import load_scenario
         from rlvsim.scenario.schema import float32_refusal
 
-        problem = float32_refusal(load_scenario(data["campaign"]["scenario"]).spec.earth.model)
-        if problem is None:
-            return None
-        return InputError.at(
-            self.source, "suite.precision", f"entry[{index}] ({entry.name!r}, scenario {entry.scenario!r}): {problem}"
-        )
+        problem = float32_refusal(load_scenario(scenario).spec.earth.model)
+        if problem is not None:
+            raise InputError.at(
+                self.source,
+                "suite.precision",
+                f"entry[{index}] ({entry.name!r}, scenario {entry.scenario!r}): {problem}",
+            )
 
 
 def shipped_suites() -> list[str]:
