@@ -380,7 +380,7 @@ _ROW_KEYS = (
     "entry",
 )
 #: numbers with a time unit that are a workload's inputs, not its measures
-_INPUTS = {"duration_s", "step_s", "scaled_to_s", "horizon_s", "plain_up_to_s", "timeout_s"}
+_INPUTS = {"duration_s", "step_s", "scaled_to_s", "horizon_s", "plain_up_to_s", "timeout_s", "paper_duration_s"}
 
 
 def _is_measure(key: str) -> bool:

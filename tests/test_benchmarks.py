@@ -322,7 +322,12 @@ def test_every_measure_is_paired_with_the_baselines_by_its_rows_fields():
             "workloads": [
                 {
                     "name": "campaign",
-                    "results": {"duration_s": 0.2, "batches": batches, "best_runs_per_min_25s": 10.0},
+                    "results": {
+                        "duration_s": 0.2,
+                        "paper_duration_s": 25.0,
+                        "batches": batches,
+                        "best_runs_per_min_25s": 10.0,
+                    },
                     "peak_rss_mib": 100.0,
                 },
                 {"name": "plant_single", "error": "failed"},
