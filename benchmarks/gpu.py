@@ -77,6 +77,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.common import write_report
+from benchmarks.workloads import memory_bytes
 
 SCHEMA = "rlvsim-gpu-bench/1"
 PAPER_DURATION_S = 25.0  # s, the paper's runs: rates are scaled to runs of this length
@@ -459,14 +460,6 @@ def compile_program(fn: Callable, inputs: tuple):
     t0 = time.perf_counter()
     compiled = jax.jit(fn).lower(*inputs).compile()
     return compiled, time.perf_counter() - t0
-
-
-def memory_bytes(compiled) -> int | None:
-    """XLA's memory for a compiled program: temporaries + arguments + outputs (bytes)."""
-    stats = compiled.memory_analysis()
-    if stats is None:
-        return None
-    return int(stats.temp_size_in_bytes + stats.argument_size_in_bytes + stats.output_size_in_bytes)
 
 
 def cost_counts(compiled) -> dict:

@@ -269,11 +269,17 @@ def _tracking_cost(loop):
     return cost
 
 
-def _memory_mib(compiled) -> float | None:
+def memory_bytes(compiled) -> int | None:
+    """XLA's memory for a compiled program: temporaries + arguments + outputs (bytes)."""
     stats = compiled.memory_analysis()
     if stats is None:
         return None
-    return (stats.temp_size_in_bytes + stats.argument_size_in_bytes + stats.output_size_in_bytes) / 2**20
+    return int(stats.temp_size_in_bytes + stats.argument_size_in_bytes + stats.output_size_in_bytes)
+
+
+def _memory_mib(compiled) -> float | None:
+    b = memory_bytes(compiled)
+    return None if b is None else b / 2**20
 
 
 def gradient_horizon(
