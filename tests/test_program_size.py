@@ -61,3 +61,25 @@ def test_the_loops_program_does_not_grow(scenario, controller):
     )
     # and it does not depend on the run's length: the sample is traced once
     assert abs(stablehlo_ops(scenario, controller, 0.5) - n) <= 0.01 * n
+
+
+def test_importing_the_package_compiles_nothing():
+    """Importing rlvsim and everything a scenario needs (the schema imports every non-ideal
+    component) runs no XLA compilation: a JAX operation at a module's top level would be
+    compiled in every process that imports it (the gyro's mask was 7 compilations, 0.19 s
+    without a cache). Checked in a fresh process, JAX's own compile events counted."""
+    import subprocess
+    import sys
+
+    code = (
+        "import jax.monitoring\n"
+        "n = []\n"
+        "compiled = '/jax/core/compile/backend_compile_duration'\n"
+        "jax.monitoring.register_event_duration_secs_listener(\n"
+        "    lambda name, secs, **kw: n.append(name) if name == compiled else None)\n"
+        "import rlvsim, rlvsim.scenario, rlvsim.sim.run, rlvsim.realism.gyro, rlvsim.campaign.spec\n"
+        "print(len(n))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split()[-1] == "0", f"compilations at import: {out.stdout.split()[-1]}"
