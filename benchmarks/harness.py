@@ -96,11 +96,12 @@ WORKLOADS: tuple[Workload, ...] = (
     Workload(
         "gradient",
         "the gradient of whole case-2 PID runs of 1, 5 and 25 s, in reverse mode (checkpointed; 1 s also "
-        "without) and forward mode: compile and run times against the forward loop, memory",
+        "without) and forward mode, and of a 1-s CAFHC run in reverse mode: compile and run times against "
+        "the forward loop, memory",
         "gradient_horizon",
-        {"horizons": (1.0, 5.0, 25.0), "plain_up_to_s": 1.0},
-        {"horizons": (0.2, 1.0), "plain_up_to_s": 0.2},
-        {"horizons": (0.05,), "plain_up_to_s": 0.05},
+        {"horizons": (1.0, 5.0, 25.0), "plain_up_to_s": 1.0, "reverse_only": (("cafhc", (1.0,)),)},
+        {"horizons": (0.2, 1.0), "plain_up_to_s": 0.2, "reverse_only": ()},
+        {"horizons": (0.05,), "plain_up_to_s": 0.05, "reverse_only": ()},
     ),
     Workload(
         "closed_loop_cold",
@@ -554,10 +555,12 @@ def summary_rows(record: dict) -> list[tuple[str, str, str]]:
     if name == "gradient":
         return [
             (
-                f"{row['horizon_s']:g} s, {row['mode']} mode"
+                f"{row.get('controller', r['controller'])}, {row['horizon_s']:g} s, {row['mode']} mode"
                 f"{', checkpointed' if row['checkpoint'] else ''}: gradient memory "
                 f"(forward {_fmt(row['forward_memory_mib'], 'MiB')}); compile {_fmt(row['gradient_compile_s'], 's')}, "
-                f"{_fmt(row['compile_ratio'])} x forward; run {_fmt(row['gradient_run_s'], 's')}, "
+                f"{_fmt(row['compile_ratio'])} x the cost's forward, "
+                f"{_fmt(row.get('compile_ratio_to_run'))} x the forward loop's; "
+                f"run {_fmt(row['gradient_run_s'], 's')}, "
                 f"{_fmt(row['run_ratio'])} x forward",
                 _fmt(row["gradient_memory_mib"], "MiB"),
                 "",

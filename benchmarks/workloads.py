@@ -283,21 +283,33 @@ def _memory_mib(compiled) -> float | None:
 
 
 def gradient_horizon(
-    scenario: str = "case2", controller: str = "pid", horizons=(1.0, 5.0, 25.0), plain_up_to_s: float = 1.0
+    scenario: str = "case2",
+    controller: str = "pid",
+    horizons=(1.0, 5.0, 25.0),
+    plain_up_to_s: float = 1.0,
+    reverse_only: tuple = (("cafhc", (1.0,)),),
 ) -> dict:
     """The gradient of a whole run (the tracking error's ISE with respect to every number
     of the controller's parameters) against the horizon, in the two modes that tuning uses
     (``rlvsim.tune.problem``): reverse mode (``jax.grad``) with the loop checkpointed
     (``prepare(..., checkpoint=True)``) and, up to ``plain_up_to_s``, without (every
     sample's residuals stored); and forward mode (``jax.jacfwd``: one tangent per number,
-    no checkpoints). Per row: the gradient's XLA compile time and its ratio to the forward
-    loop's (the plain loop, compiled first at each horizon), the gradient's run time and
-    its ratio to the forward run's, and the memory XLA assigns to each program
+    no checkpoints). ``reverse_only``: further ``(controller, horizons)`` in reverse mode,
+    checkpointed (CAFHC, the law tuning differentiates in reverse mode, has too many
+    numbers for forward mode).
+
+    Per row: the gradient's XLA compile time and its ratio to two forward programs, each
+    compiled in the same process just before: ``compile_ratio``, to the same cost without
+    its derivative (the plain loop, reduced to the ISE); ``compile_ratio_to_run``, to the
+    forward loop as ``rlvsim run`` and campaigns compile it (``closed_loop.run``, every
+    record kept), issue 19's "forward compile time". Then the gradient's run time and its
+    ratio to the cost's forward run, and the memory XLA assigns to each program
     (``memory_analysis``: temporaries, arguments and outputs)."""
     import jax
     import jax.numpy as jnp
 
     from rlvsim._pytree import replace
+    from rlvsim.sim.closed_loop import run as run_loop
 
     def timed(f, x):
         t0 = time.perf_counter()
@@ -309,10 +321,11 @@ def gradient_horizon(
         t3 = time.perf_counter()
         return compiled, t1 - t0, min(t2 - t1, t3 - t2), out
 
+    plan = [(controller, h, True) for h in horizons] + [(c, h, False) for c, hs in reverse_only for h in hs]
     rows = []
-    for horizon in horizons:
+    for ctrl, horizon, both_modes in plan:
         sc = scenario_with(scenario, horizon)
-        base = replace(closed_loop_inputs(sc, controller), meta=None)
+        base = replace(closed_loop_inputs(sc, ctrl), meta=None)
         leaves, tree = jax.tree_util.tree_flatten(base.cparams)
         floating = [i for i, v in enumerate(leaves) if jnp.issubdtype(jnp.asarray(v).dtype, jnp.floating)]
         sizes = [int(np.size(leaves[i])) for i in floating]
@@ -332,21 +345,29 @@ def gradient_horizon(
             return of_x
 
         plain = replace(base, checkpoint=False)
+        t0 = time.perf_counter()
+        jax.jit(run_loop).lower(plain).compile()
+        run_compile = time.perf_counter() - t0
         fwd, fwd_compile, fwd_run, _ = timed(of_vector(plain), x0)
-        variants = [("reverse", True), *([("reverse", False)] if horizon <= plain_up_to_s else []), ("forward", False)]
+        variants = [("reverse", True)]
+        if both_modes:
+            variants += [*([("reverse", False)] if horizon <= plain_up_to_s else []), ("forward", False)]
         for mode, checkpoint in variants:
             cost_x = of_vector(replace(base, checkpoint=checkpoint))
             grad_f = jax.grad(cost_x) if mode == "reverse" else jax.jacfwd(cost_x)
             grad, compile_s, run_s, g = timed(grad_f, x0)
             rows.append(
                 {
+                    "controller": ctrl,
                     "horizon_s": horizon,
                     "mode": mode,
                     "checkpoint": checkpoint,
                     "numbers": int(x0.size),
                     "forward_compile_s": fwd_compile,
+                    "run_compile_s": run_compile,
                     "gradient_compile_s": compile_s,
                     "compile_ratio": compile_s / fwd_compile,
+                    "compile_ratio_to_run": compile_s / run_compile,
                     "forward_run_s": fwd_run,
                     "gradient_run_s": run_s,
                     "run_ratio": run_s / fwd_run,

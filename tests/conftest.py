@@ -35,7 +35,9 @@ def pytest_configure(config):
 
     if not hasattr(config, "workerinput") and "RLVSIM_CACHE_DIR" not in os.environ:
         os.environ["RLVSIM_CACHE_DIR"] = os.environ[_RUN_CACHE] = tempfile.mkdtemp(prefix="rlvsim-test-jax-")
-    enable_compilation_cache()
+    # compiled runs are not kept whole (sim.executables): tests patch functions of the
+    # loop, which changes a run's trace but not its key; tests/test_run_cache.py turns it on
+    enable_compilation_cache(runs=False)
 
 
 def pytest_unconfigure(config):
@@ -54,6 +56,9 @@ def _release_compiled_programs():
     """
     yield
     jax.clear_caches()
+    from rlvsim.sim import executables
+
+    executables.clear()
 
 
 @functools.cache

@@ -164,13 +164,20 @@ class DesignContext:
     plant: PlantParams
     initial_state: PlantState
     initial: InitialConditions
-    measurement: FlightOutputs
+    #: the first measurement's evaluation, called on the first use of ``measurement``
+    #: (a law that does not read it does not pay for tracing and compiling the plant)
+    _measure: Callable[[], FlightOutputs]
     sample_period: float
     reference: Any = None
     source: str = "scenario"
     # (what they return, a TrimPoint and a LinearModel, lives in rlvsim.sim: a room above)
     _trim: Callable[..., Any] | None = None
     _linearize: Callable[..., Any] | None = None
+
+    @functools.cached_property
+    def measurement(self) -> FlightOutputs:
+        """The first measurement, at the start, on the nominal plant."""
+        return self._measure()
 
     @property
     def initial_attitude(self) -> tuple[float, float, float]:

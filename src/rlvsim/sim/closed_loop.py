@@ -54,8 +54,8 @@ from rlvsim.dynamics.rigid_body import (
     state_is_valid,
     with_actuator_state,
 )
-from rlvsim.sim import integrators
-from rlvsim.sim.integrators import rk4_step
+from rlvsim.sim import executables, integrators
+from rlvsim.sim.integrators import evaluate_remat, rk4_step
 
 _T = TypeVar("_T")
 
@@ -240,7 +240,7 @@ def _measure_and_command(
     from rlvsim.sim.controller_errors import check_step_output, check_step_state, guarded
 
     meas: FlightOutputs
-    _, meas = evaluate(t, carry.x, carry.u, loop.plant)
+    _, meas = evaluate_remat(t, carry.x, carry.u, loop.plant)
     chain, cp = loop.realism, loop.realism_params
     air: dict[str, Any] = {}
     records: dict[str, Any] = {}
@@ -250,10 +250,14 @@ def _measure_and_command(
         s_new, seen, rec_meas = chain.measure(cp, s_new, t, meas)
         records = {**rec_env, **rec_meas}
     ref = None if loop.rparams is None else reference_sample(loop.rparams, t)
-    with guarded(loop.controller, "step"):
-        out = loop.controller.step(loop.cparams, carry.c, t, seen, ref)
-    c_new, u, info = check_step_output(out, loop.controller)
-    c_new = check_step_state(c_new, carry.c, loop.controller)
+
+    def command(cparams: Any, c: Any, t: ArrayLike, seen: FlightOutputs, ref: Any) -> tuple[Any, PlantInput, Any]:
+        with guarded(loop.controller, "step"):
+            out = loop.controller.step(cparams, c, t, seen, ref)
+        c_new, u, info = check_step_output(out, loop.controller)
+        return check_step_state(c_new, c, loop.controller), u, info
+
+    c_new, u, info = jax.checkpoint(command, prevent_cse=False)(loop.cparams, carry.c, t, seen, ref)
     if chain is not None:
         s_new, u, rec_cmd = chain.command(cp, s_new, u)
         records = {**records, **rec_cmd}
@@ -440,7 +444,11 @@ def run(loop: ClosedLoop) -> Records:
 
 def _run(loop: ClosedLoop) -> Records:
     if not loop.chunk_blocks or loop.chunk_blocks >= loop.spec.n_blocks:
-        records: Records = _run_compiled(replace(loop, chunk_blocks=0))
+        whole = replace(loop, chunk_blocks=0)
+        # from the host, the compiled run comes from the run cache where it is on (a new
+        # process then neither traces nor compiles it: sim.executables)
+        cached = None if is_traced(whole) else executables.compiled(_run_whole, whole)
+        records: Records = (cached or _run_compiled)(whole)
         return records
     if is_traced(loop):
         raise ValueError(

@@ -22,6 +22,14 @@ def _axpy(a, dx, x):
     return jax.tree_util.tree_map(lambda xi, di: xi + a * di, x, dx)
 
 
+#: the plant's evaluation under ``jax.checkpoint``. Reverse mode (``jax.grad`` through a
+#: run) then keeps each call's inputs and recomputes its inside when it needs it, instead
+#: of storing every intermediate value of every call (for RK4's stages, stacked four deep
+#: in the stages' loop) and reading them back: the gradient's program is a quarter smaller
+#: and compiles about a third faster (docs/tuning.md). A run without differentiation, and
+#: forward mode, compile the same program as the plain ``evaluate``.
+evaluate_remat = jax.checkpoint(evaluate, prevent_cse=False)
+
 #: the stages' offsets: stage i evaluates at ``t + c_i dt``, ``x + c_i dt k_(i-1)`` (k_0 at x)
 _STAGES = (0.0, 0.5, 0.5, 1.0)
 
@@ -41,7 +49,7 @@ def rk4_step(t: ArrayLike, x: PlantState, u: PlantInput, p: PlantParams, dt: flo
 
     def stage(k_prev: PlantState, c: jax.Array) -> tuple[PlantState, tuple[PlantState, FlightOutputs]]:
         xs = tree_where(c == 0.0, x, _axpy(c * dt, k_prev, x))
-        k, out = evaluate(t + c * dt, xs, u, p)
+        k, out = evaluate_remat(t + c * dt, xs, u, p)
         return k, (k, out)
 
     zero = jax.tree_util.tree_map(jnp.zeros_like, x)

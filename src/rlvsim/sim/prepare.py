@@ -188,7 +188,7 @@ def design_context(scenario: Scenario, sample_period: float) -> DesignContext:
         plant=p,
         initial_state=x0,
         initial=scenario.initial_conditions(),
-        measurement=_measure(x0, p),
+        _measure=lambda: _measure(x0, p),
         sample_period=float(sample_period),
         reference=reference,
         source=scenario.source,

@@ -9,13 +9,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
-import xarray as xr
 from jax.typing import ArrayLike
 
 from rlvsim.sim.status import Status
 
 if TYPE_CHECKING:
     import pandas as pd
+    import xarray as xr
     from matplotlib.figure import Figure
 
     from rlvsim.dynamics.outputs import FlightOutputs
@@ -165,6 +165,8 @@ def flight_dataset(times: ArrayLike, meas: FlightOutputs, ok: ArrayLike, attrs: 
     coords: dict[str, tuple[Any, ...]] = {"time": ("time", t, {"units": "s", "long_name": "time"})}
     for dim, labels in LABELS.items():
         coords[dim] = (dim, labels)
+    import xarray as xr
+
     return xr.Dataset(data_vars, coords=coords, attrs=attrs)
 
 
@@ -208,6 +210,14 @@ def result_of(loop: ClosedLoop, records: Records) -> SimulationResult:
     m = loop.meta
     if m is None:
         raise ValueError("result_of: the loop has no RunMeta (pass the loop from prepare, not one stripped of it)")
+    # xarray is made ready here, before the records are read: a run is dispatched
+    # asynchronously, so a first call does this while the run computes. Importing xarray
+    # takes 0.4 s, and its first variable 0.4 s more (it looks for dask, pint and other
+    # array libraries, and imports those it finds)
+    import xarray as xr
+
+    xr.Variable(("time",), np.zeros(1))
+
     status = Status(int(records.status))
     t_fail = None if status == Status.COMPLETED else float(records.t_fail)
     act = loop.plant.vehicle.actuators

@@ -26,7 +26,6 @@ how a campaign's per-run uniform stream (``rlvsim.campaign.draws``) would feed t
 from __future__ import annotations
 
 import numpy as np
-from scipy.special import ndtri
 
 from rlvsim.config import InputError
 from rlvsim.vehicle.daveml.model import DavemlModel
@@ -60,6 +59,8 @@ def variates(model: DavemlModel, u) -> dict[str, np.ndarray]:
         raise InputError(f"{model.file}: uniforms must lie in [0, 1]")
     out = {k: u[..., j] for j, k in enumerate(names) if model.uncertainties[k].pdf == "uniform"}
     if model.correlated:
+        from scipy.special import ndtri  # imported here: scipy.special takes 0.2 s, and no run needs it
+
         cols = [names.index(k) for k in model.correlated]
         e = ndtri(np.clip(u[..., cols], _TINY, 1.0 - _TINY))
         z = e @ correlation_factor(model).T
