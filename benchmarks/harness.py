@@ -394,19 +394,25 @@ def _is_measure(key: str) -> bool:
     )
 
 
-def _flatten(prefix: str, obj, out: dict[str, float]) -> None:
+def _flatten(prefix: str, obj, out: dict[str, float], context: dict | None = None) -> None:
+    """``context``: the identifying fields of the dicts around ``obj``; a row that lacks
+    one of them takes it from there (an older report's gradient rows name no controller:
+    the workload's)."""
+    context = dict(context or {})
     if isinstance(obj, dict):
+        context.update({k: obj[k] for k in _ROW_KEYS if k in obj and not isinstance(obj[k], (dict, list))})
         for k, v in obj.items():
             if isinstance(v, (dict, list)):
-                _flatten(f"{prefix}.{k}" if prefix else k, v, out)
+                _flatten(f"{prefix}.{k}" if prefix else k, v, out, context)
             elif isinstance(v, (int, float)) and not isinstance(v, bool) and _is_measure(k):
                 out[f"{prefix}.{k}" if prefix else k] = float(v)
     elif isinstance(obj, list):
         for i, item in enumerate(obj):
             ident = str(i)
             if isinstance(item, dict):
-                ident = ",".join(f"{k}={item[k]}" for k in _ROW_KEYS if k in item) or ident
-            _flatten(f"{prefix}[{ident}]", item, out)
+                keys = {**context, **item}
+                ident = ",".join(f"{k}={keys[k]}" for k in _ROW_KEYS if k in keys) or ident
+            _flatten(f"{prefix}[{ident}]", item, out, context)
 
 
 def measures(record: dict) -> dict[str, float]:
@@ -558,9 +564,13 @@ def summary_rows(record: dict) -> list[tuple[str, str, str]]:
                 f"{row.get('controller', r['controller'])}, {row['horizon_s']:g} s, {row['mode']} mode"
                 f"{', checkpointed' if row['checkpoint'] else ''}: gradient memory "
                 f"(forward {_fmt(row['forward_memory_mib'], 'MiB')}); compile {_fmt(row['gradient_compile_s'], 's')}, "
-                f"{_fmt(row['compile_ratio'])} x the cost's forward, "
-                f"{_fmt(row.get('compile_ratio_to_run'))} x the forward loop's; "
-                f"run {_fmt(row['gradient_run_s'], 's')}, "
+                f"{_fmt(row['compile_ratio'])} x the cost's forward"
+                + (
+                    f", {_fmt(row['compile_ratio_to_run'])} x the forward loop's"
+                    if "compile_ratio_to_run" in row
+                    else ""
+                )
+                + f"; run {_fmt(row['gradient_run_s'], 's')}, "
                 f"{_fmt(row['run_ratio'])} x forward",
                 _fmt(row["gradient_memory_mib"], "MiB"),
                 "",

@@ -355,6 +355,26 @@ def test_every_measure_is_paired_with_the_baselines_by_its_rows_fields():
     assert not harness.against_baseline(now, report([], cpu="cpu B"), "b.json")["same_cpu_model"]
 
 
+def test_a_row_that_names_no_controller_pairs_with_one_that_does_through_its_workload():
+    """An older report's gradient rows name no controller (the workload's was the only
+    one); a newer one's do: a row takes a missing identifying field from around it."""
+
+    def report(rows):
+        return {"machine": {}, "workloads": [{"name": "gradient", "results": {"controller": "pid", "rows": rows}}]}
+
+    then = report([{"horizon_s": 1.0, "mode": "reverse", "gradient_compile_s": 10.0}])
+    now = report(
+        [
+            {"controller": "pid", "horizon_s": 1.0, "mode": "reverse", "gradient_compile_s": 5.0},
+            {"controller": "cafhc", "horizon_s": 1.0, "mode": "reverse", "gradient_compile_s": 20.0},
+        ]
+    )
+    against = harness.against_baseline(now, then, "base.json")
+    assert {r["measure"]: r["ratio"] for r in against["rows"]} == {
+        "rows[controller=pid,horizon_s=1.0,mode=reverse].gradient_compile_s": 0.5
+    }
+
+
 def test_campaign_alongside_flies_both_versions_side_by_side():
     """``campaign_alongside`` against this checkout itself (as the older version): both
     fly, in processes of their own, and the ratio of two equal versions is near 1."""
