@@ -3,9 +3,9 @@ new process neither traces nor compiles a run it has flown before. The records i
 are the compiled run's, bit for bit; its key changes with what the trace depends on and
 with nothing else; what it cannot key, and a damaged file, are compiled as before."""
 
+import hashlib
 import json
 import os
-import shutil
 import subprocess
 import sys
 import textwrap
@@ -151,28 +151,25 @@ _CHILD = textwrap.dedent(
 )
 
 
-def test_a_new_process_loads_the_run_another_process_stored(tmp_path):
-    """The key is the same in every process (nothing in it depends on addresses or on
-    the order of a set), so the second process loads what the first stored."""
-    env = dict(os.environ, RLVSIM_CACHE_DIR=str(tmp_path))
-
-    def child():
-        out = subprocess.run(
-            [sys.executable, "-c", _CHILD, str(DURATION)], env=env, capture_output=True, text=True, timeout=600
-        )
-        line = next((ln for ln in out.stdout.splitlines() if ln.startswith("CHILD")), None)
-        assert line is not None, out.stderr[-3000:]
-        return json.loads(line[5:])
-
-    first, second = child(), child()
-    assert first["counts"]["compiled"] == 1 and first["counts"]["loaded"] == 0
-    assert second["counts"]["loaded"] == 1 and second["counts"]["compiled"] == 0
-    assert second["records"] == first["records"]
-    # JAX's cache holds the program, the run cache does not (rlvsim upgraded, the folder
-    # removed): the run is compiled afresh to be stored, for an executable loaded from
-    # JAX's cache serializes without some of its kernels, and the next process that
-    # loaded it failed to run ("Function ... not found")
-    shutil.rmtree(tmp_path / _cache.RUNS_SUBDIR)
-    third, fourth = child(), child()
-    assert third["counts"]["compiled"] == 1 and fourth["counts"]["loaded"] == 1
-    assert third["records"] == fourth["records"] == first["records"]
+def test_a_new_process_loads_and_flies_the_run_this_one_stored(run_cache, short, tmp_path):
+    """The key is the same in every process (nothing in it depends on addresses or on the
+    order of a set), so a new process loads the run this one stored and flies it, with
+    the same records. Here JAX's cache already holds the program when the run is stored:
+    the run is then compiled afresh to be stored, for an executable loaded from JAX's
+    cache serializes without some of its kernels, and a process that loaded it failed to
+    run ("Function ... not found")."""
+    loop = prepare(short, "pid")
+    reference = _run_compiled(_whole(loop))  # into JAX's persistent cache
+    jax.clear_caches()  # as a new process: the program is on disk only, in JAX's cache
+    run(loop)
+    assert executables.counts["compiled"] == 1
+    env = dict(os.environ, RLVSIM_CACHE_DIR=str(tmp_path))  # the child's run cache: this one's
+    out = subprocess.run(
+        [sys.executable, "-c", _CHILD, str(DURATION)], env=env, capture_output=True, text=True, timeout=600
+    )
+    line = next((ln for ln in out.stdout.splitlines() if ln.startswith("CHILD")), None)
+    assert line is not None, out.stderr[-3000:]
+    child = json.loads(line[5:])
+    assert child["counts"]["loaded"] == 1 and child["counts"]["compiled"] == 0
+    digest = hashlib.sha256(b"".join(np.asarray(a).tobytes() for a in jax.tree_util.tree_leaves(reference)))
+    assert child["records"] == digest.hexdigest()
