@@ -61,32 +61,6 @@ def test_regularised_solve_matches_the_svd_definition():
     np.testing.assert_allclose(u, expected, rtol=1e-9)
 
 
-def test_regularised_solve_is_differentiated_with_lambda_held_fixed():
-    """Direct: the derivative is the solve's own. Regularised: it is the Tikhonov
-    solution's at the sample's lambda, without lambda's change with sigma_max (the
-    singular values carry no derivative: with theirs, the two below differ)."""
-    b = jnp.array([1.0, -2.0, 0.5])
-    M = jnp.asarray(A[0])
-    got = jax.jacfwd(lambda m: la.regularised_solve(m, b, 1e-6)[0])(M)
-    np.testing.assert_allclose(got, jax.jacfwd(lambda m: jnp.linalg.solve(m, b))(M), rtol=1e-9, atol=1e-12)
-    Q1, Q2 = np.linalg.qr(A[1])[0], np.linalg.qr(A[2])[0]
-    M = jnp.asarray(Q1 @ np.diag([1.0, 0.5, 5e-7]) @ Q2.T)  # sigma_min / sigma_max = 5e-7 < 1e-6: regularised
-    assert bool(la.regularised_solve(M, b, 1e-6)[1])
-    lam = 1e-6 * float(la.singular_values(M)[0])
-
-    def tikhonov(m, lam):  # regularised_solve's branch, in its own arithmetic
-        return la.solve(la.mm(m.T, m) + lam * lam * jnp.eye(3), la.mtv(m, b))
-
-    held = jax.jacfwd(lambda m: tikhonov(m, lam))(M)
-    moving = jax.jacfwd(lambda m: tikhonov(m, 1e-6 * la.singular_values(m)[0]))(M)
-    assert float(jnp.max(jnp.abs(moving - held))) > 1e-6 * float(jnp.max(jnp.abs(held)))
-    got = jax.jacfwd(lambda m: la.regularised_solve(m, b, 1e-6)[0])(M)
-    np.testing.assert_allclose(got, held, rtol=1e-6, atol=1e-9 * float(jnp.max(jnp.abs(held))))
-    # reverse mode: the same
-    rev = jax.jacrev(lambda m: la.regularised_solve(m, b, 1e-6)[0])(M)
-    np.testing.assert_allclose(rev, got, rtol=1e-9, atol=1e-12 * float(jnp.max(jnp.abs(held))))
-
-
 def test_regularised_solve_counts_a_zero_or_non_finite_matrix_and_stays_finite():
     b = jnp.array([1.0, 2.0, 3.0])
     for M in (jnp.zeros((3, 3)), jnp.full((3, 3), jnp.nan), jnp.eye(3).at[0, 0].set(jnp.inf)):

@@ -15,7 +15,6 @@ axes; they work unchanged under ``jit``, ``vmap`` and ``grad``.
 
 from __future__ import annotations
 
-import jax
 import jax.numpy as jnp
 
 __all__ = [
@@ -155,15 +154,8 @@ def regularised_solve(M, rhs, rel_threshold):
     A matrix with no usable inverse counts as ill conditioned (``regularised`` true)
     too: a zero matrix (``sigma_max = 0``), a matrix or right-hand side with a NaN or an
     infinity, and any case where the solution is not finite. Then ``u`` is the
-    regularised solution where that is finite, else zeros (no command rather than NaN).
-
-    Derivatives hold ``lambda`` fixed: the singular values choose the branch and the
-    amount of regularisation, and carry no derivative (``stop_gradient``). Where the solve
-    is direct (every sample of the shipped flights) that is the exact derivative; where it
-    is regularised, the derivative of the Tikhonov solution at that ``lambda``, without
-    the term from ``lambda``'s own change with ``sigma_max``. The closed-form singular
-    values' derivative was a tenth of CAFHC's reverse-mode program (docs/tuning.md)."""
-    sv = jax.lax.stop_gradient(singular_values(M))
+    regularised solution where that is finite, else zeros (no command rather than NaN)."""
+    sv = singular_values(M)
     usable = (sv[..., 0] > 0.0) & jnp.all(jnp.isfinite(M), axis=(-2, -1)) & jnp.all(jnp.isfinite(rhs), axis=-1)
     ill = sv[..., 2] < rel_threshold * sv[..., 0]
     lam = jnp.where(ill, rel_threshold * sv[..., 0], 0.0)
