@@ -426,6 +426,10 @@ def run(loop: ClosedLoop) -> Records:
     (``chunk_blocks``). Never raises on a diverging run: its ``status`` and ``t_fail`` say
     what happened and when.
 
+    From the host, where the persistent compilation cache is on, the compiled run comes
+    from the run cache (``rlvsim.sim.executables``): a new process that has flown the
+    same run before neither traces nor compiles it.
+
     A ``float32`` loop (``spec.precision``) called from the host is flown under
     ``rlvsim.sim.precision.arithmetic`` with its inputs cast to 32 bits, and its records
     come back widened to float64 NumPy arrays; traced, it is flown in the caller's

@@ -25,9 +25,11 @@ def _axpy(a, dx, x):
 #: the plant's evaluation under ``jax.checkpoint``. Reverse mode (``jax.grad`` through a
 #: run) then keeps each call's inputs and recomputes its inside when it needs it, instead
 #: of storing every intermediate value of every call (for RK4's stages, stacked four deep
-#: in the stages' loop) and reading them back: the gradient's program is a quarter smaller
-#: and compiles about a third faster (docs/tuning.md). A run without differentiation, and
-#: forward mode, compile the same program as the plain ``evaluate``.
+#: in the stages' loop) and reading them back: with the controller's step checkpointed
+#: too (``closed_loop._measure_and_command``) the gradient's program is a quarter smaller,
+#: and it compiles and runs faster (docs/benchmarks.md, "Gradient against horizon"). A run
+#: without differentiation, and forward mode, compile the same instructions as with the
+#: plain ``evaluate``.
 evaluate_remat = jax.checkpoint(evaluate, prevent_cse=False)
 
 #: the stages' offsets: stage i evaluates at ``t + c_i dt``, ``x + c_i dt k_(i-1)`` (k_0 at x)
