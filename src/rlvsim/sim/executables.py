@@ -204,6 +204,8 @@ def key(fn: Callable[..., Any], arg: Any) -> str | None:
         )
     except _Unkeyable:
         return None
+    except Exception:  # a static field that cannot be written out another way (slots, cycles): not keyed
+        return None
     return hashlib.sha256(repr(parts).encode()).hexdigest()
 
 
