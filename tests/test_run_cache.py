@@ -122,11 +122,21 @@ def test_a_damaged_entry_is_removed_and_compiled_again(run_cache, short):
     entry.write_bytes(b"not an executable")
     executables.clear()
     again = run(loop)
-    assert executables.counts == {"compiled": 2, "loaded": 0, "refused": 0, "failed": 1}
+    assert executables.counts == {"compiled": 2, "loaded": 0, "refused": 0, "failed": 1, "unstored": 0}
     assert _same(first, again)
     executables.clear()
     run(loop)
     assert executables.counts["loaded"] == 1  # the entry written again loads
+
+
+def test_a_run_that_cannot_be_stored_flies_and_says_so(run_cache, short):
+    loop = prepare(short, "pid")
+    run_cache.parent.mkdir(parents=True, exist_ok=True)
+    run_cache.write_text("a file where the folder should be")  # the folder cannot be made
+    with pytest.warns(UserWarning, match="could not store a compiled run"):
+        records = run(loop)
+    assert executables.counts["unstored"] == 1 and int(records.status) == 0
+    assert _same(records, _run_compiled(_whole(loop)))
 
 
 def test_the_cache_is_off_where_the_compilation_cache_is(monkeypatch, short):

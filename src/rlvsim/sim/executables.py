@@ -40,6 +40,7 @@ import pickle
 import sys
 import tempfile
 import types
+import warnings
 from collections import OrderedDict
 from collections.abc import Callable
 from pathlib import Path
@@ -51,8 +52,9 @@ import numpy as np
 #: bumped when the file layout changes
 FORMAT = 1
 #: what the cache did in this process: ``compiled`` (and stored), ``loaded`` (from a file),
-#: ``refused`` (unkeyable, compiled by JAX as usual), ``failed`` (a file that did not load)
-counts: dict[str, int] = {"compiled": 0, "loaded": 0, "refused": 0, "failed": 0}
+#: ``refused`` (unkeyable, compiled by JAX as usual), ``failed`` (a file that did not load),
+#: ``unstored`` (compiled, but its file could not be written)
+counts: dict[str, int] = {"compiled": 0, "loaded": 0, "refused": 0, "failed": 0, "unstored": 0}
 
 #: the loaded runs this process keeps (the most recently used): a long-lived process, a
 #: campaign worker, does not grow with every run it has flown
@@ -255,8 +257,12 @@ def compiled(fn: Callable[..., Any], arg: Any) -> Any | None:
             os.replace(tmp, path)  # whole or not at all, for a process reading it meanwhile
         finally:
             Path(tmp).unlink(missing_ok=True)
-    except (OSError, ValueError, NotImplementedError, pickle.PicklingError, TypeError):
-        pass  # not storable (a read-only folder, a program with constants): it ran all the same
+    except (OSError, ValueError, NotImplementedError, pickle.PicklingError, TypeError) as exc:
+        # not storable (a read-only folder, a full disk, a program with constants): the run
+        # flies all the same, and is compiled again by the next process; said once
+        counts["unstored"] += 1
+        if counts["unstored"] == 1:
+            warnings.warn(f"rlvsim's run cache could not store a compiled run in {where}: {exc}", stacklevel=3)
     return exe
 
 
