@@ -2,8 +2,9 @@
 holds one traced copy of a sample (rolled loops: the size does not grow with the run), so
 its count of StableHLO operations, with every call expanded as XLA inlines it, is the
 per-sample program that XLA compiles and runs.
-A rise of more than 10 % fails; a change that adds operations on purpose raises
-``BASELINE`` with it, and says why in its commit."""
+The reverse-mode gradient of a run is guarded alike (``GRADIENT_BASELINE``).
+A rise of more than 10 % fails; a change that adds operations on purpose raises the
+baseline with it, and says why in its commit."""
 
 from __future__ import annotations
 
@@ -61,6 +62,31 @@ def test_the_loops_program_does_not_grow(scenario, controller):
     )
     # and it does not depend on the run's length: the sample is traced once
     assert abs(stablehlo_ops(scenario, controller, 0.5) - n) <= 0.01 * n
+
+
+#: the same count for the reverse-mode gradient (``jax.grad``, the loop checkpointed) of the
+#: tracking error's sum of squares over a 0.1-s case-2 run, with respect to every number of
+#: the controller's parameters (commit a1caafb: the plant's evaluations and the controller's
+#: step under ``jax.checkpoint``; without them, 11,748 and 28,705)
+GRADIENT_BASELINE = {"pid": 10459, "cafhc": 25729}
+
+
+@pytest.mark.parametrize("controller", list(GRADIENT_BASELINE))
+def test_the_gradients_program_does_not_grow(controller):
+    import jax
+    import jax.numpy as jnp
+
+    from rlvsim.sim.closed_loop import run
+
+    loop = replace(prepare(load_scenario("case2").with_duration(0.1), controller, checkpoint=True), meta=None)
+
+    def cost(cparams):
+        return jnp.sum(run(replace(loop, cparams=cparams)).info["error"] ** 2)
+
+    n = inlined_ops(jax.jit(jax.grad(cost)).lower(loop.cparams).as_text())
+    assert n <= 1.10 * GRADIENT_BASELINE[controller], (
+        f"{n} StableHLO operations, baseline {GRADIENT_BASELINE[controller]}"
+    )
 
 
 def test_importing_the_package_compiles_nothing():
