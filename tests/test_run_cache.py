@@ -111,6 +111,9 @@ def test_what_it_cannot_write_out_is_not_keyed(short):
     assert executables.key(_run_whole, replace(loop, controller=lambda *a: a)) is None
     assert executables.key(_run_whole, replace(loop, controller=np.tanh)) is None
     assert executables.key(_run_whole, _Holder(1.0, "linear")) is None
+    # an object that cannot be written out at all (slots, no fields): not keyed, not failed
+    slotted = type("Slotted", (), {"__slots__": ("a",), "__module__": "rlvsim.control.slotted"})()
+    assert executables.key(_run_whole, replace(loop, controller=slotted)) is None
     with pytest.raises(executables._Unkeyable, match="_UserLaw"):
         executables._canonical(_UserLaw())
 
@@ -137,6 +140,20 @@ def test_a_run_that_cannot_be_stored_flies_and_says_so(run_cache, short):
         records = run(loop)
     assert executables.counts["unstored"] == 1 and int(records.status) == 0
     assert _same(records, _run_compiled(_whole(loop)))
+
+
+def test_a_process_keeps_only_the_most_recently_used_runs(monkeypatch):
+    """A long-lived process (a campaign worker, a notebook) does not hold every run it has
+    flown: past ``KEEP``, the least recently used loaded run is let go."""
+    monkeypatch.setattr(executables, "KEEP", 2)
+    executables.clear()
+    for k in ("a", "b", "c"):
+        executables._keep(k, object())
+    assert list(executables._loaded) == ["b", "c"]
+    executables._loaded.move_to_end("b")  # used again (what ``compiled`` does on a hit)
+    executables._keep("d", object())
+    assert list(executables._loaded) == ["b", "d"]
+    executables.clear()
 
 
 def test_the_cache_is_off_where_the_compilation_cache_is(monkeypatch, short):
