@@ -13,7 +13,9 @@ the whole process). Both executables live in one process and are called in alter
 processes, far more than most options change it. Reported: each compile time, the best
 and the median time per run-step, their ratios, and how far the two attitude histories
 differ (the largest difference over the batch, as a fraction of the largest attitude:
-0 when they are bit-identical).
+0 when they are bit-identical). The compile times are XLA's own only while JAX's persistent
+compilation cache is off, as it is in a plain process (``JAX_COMPILATION_CACHE_DIR``
+unset): a program found there is loaded, not compiled.
 """
 
 from __future__ import annotations
