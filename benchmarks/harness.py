@@ -141,7 +141,7 @@ WORKLOADS: tuple[Workload, ...] = (
         "case 2, CAFHC and PID: batched runs per minute per core against an older version installed "
         "alongside (--alongside DIR), side by side; this version also in float32",
         "campaign_alongside",
-        {"batch_sizes": (16, 64, 256, 1024), "duration_s": 0.2, "repeats": 2, "rounds": 2},
+        {"batch_sizes": (16, 32, 64, 128, 256, 1024), "duration_s": 0.2, "repeats": 2, "rounds": 2},
         {"batch_sizes": (64,), "duration_s": 0.05, "repeats": 1, "rounds": 1},
         {"batch_sizes": (2,), "duration_s": 0.02, "repeats": 1, "rounds": 1, "controllers": ("pid",)},
         timeout_s=7200.0,

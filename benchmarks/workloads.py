@@ -821,7 +821,7 @@ def _checkout_commit(checkout: Path) -> str | None:
 def campaign_alongside(
     checkout: str | None = None,
     controllers=("cafhc", "pid"),
-    batch_sizes=(16, 64, 256, 1024),
+    batch_sizes=(16, 32, 64, 128, 256, 1024),
     duration_s: float = 0.2,
     repeats: int = 2,
     rounds: int = 2,
