@@ -142,6 +142,28 @@ def test_a_run_that_cannot_be_stored_flies_and_says_so(run_cache, short):
     assert _same(records, _run_compiled(_whole(loop)))
 
 
+@pytest.mark.parametrize(
+    "refusal",
+    [
+        NotImplementedError("serialize_executables with const_args"),
+        ValueError("Compilation does not support serialization"),
+    ],
+)
+def test_a_run_jax_will_not_serialize_flies_and_says_so(run_cache, short, monkeypatch, refusal):
+    """JAX's ``serialize`` refuses some executables (its own messages): the run flies, the
+    refusal is counted and said, nothing is written."""
+    import jax.experimental.serialize_executable as se
+
+    def refuse(exe):
+        raise refusal
+
+    monkeypatch.setattr(se, "serialize", refuse)
+    with pytest.warns(UserWarning, match=str(refusal)):
+        records = run(prepare(short, "pid"))
+    assert executables.counts["unstored"] == 1 and int(records.status) == 0
+    assert not list(run_cache.glob("*.bin"))
+
+
 def test_a_process_keeps_only_the_most_recently_used_runs(monkeypatch):
     """A long-lived process (a campaign worker, a notebook) does not hold every run it has
     flown: past ``KEEP``, the least recently used loaded run is let go."""

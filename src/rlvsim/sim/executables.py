@@ -257,13 +257,20 @@ def compiled(fn: Callable[..., Any], arg: Any) -> Any | None:
             os.replace(tmp, path)  # whole or not at all, for a process reading it meanwhile
         finally:
             Path(tmp).unlink(missing_ok=True)
-    except (OSError, ValueError, NotImplementedError, pickle.PicklingError, TypeError) as exc:
-        # not storable (a read-only folder, a full disk, a program with constants): the run
-        # flies all the same, and is compiled again by the next process; said once
+    except _NOT_STORABLE as exc:
+        # the run flies all the same, and is compiled again by the next process; said once
         counts["unstored"] += 1
         if counts["unstored"] == 1:
             warnings.warn(f"rlvsim's run cache could not store a compiled run in {where}: {exc}", stacklevel=3)
     return exe
+
+
+#: why a compiled run may not be storable: the folder (read-only, a file in its place, a
+#: full disk: ``OSError``); JAX's ``serialize`` refusing the executable (``ValueError``: a
+#: compilation without serialization support or with a mutable array closed over;
+#: ``NotImplementedError``: JAX's own for a program with constant arguments); its tree not
+#: picklable (``pickle.PicklingError``, ``TypeError``)
+_NOT_STORABLE = (OSError, ValueError, NotImplementedError, pickle.PicklingError, TypeError)
 
 
 def _keep(k: str, exe: Any) -> Any:
