@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -33,3 +35,19 @@ def write_report(report: dict, path: str | Path, console=None, verb: str = "wrot
     if console is not None:
         console.print(f"{verb} {path}")
     return path
+
+
+def alternating(calls: dict[str, Callable[[], object]], rounds: int) -> dict[str, list[float]]:
+    """Wall times (s) of each call over ``rounds`` rounds in one process, every round calling
+    them all in turn and each round the order reversed, so that a drift of the machine falls
+    on all alike (each call's result waited for with ``jax.block_until_ready``)."""
+    import jax
+
+    names = list(calls)
+    times: dict[str, list[float]] = {name: [] for name in names}
+    for r in range(rounds):
+        for name in names if r % 2 == 0 else names[::-1]:
+            t0 = time.perf_counter()
+            jax.block_until_ready(calls[name]())
+            times[name].append(time.perf_counter() - t0)
+    return times

@@ -23,10 +23,11 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from functools import partial
 
 import numpy as np
 
-from benchmarks.common import scenario_with, write_report
+from benchmarks.common import alternating, scenario_with, write_report
 
 
 def parse_option(text: str) -> tuple[str, bool | int | float | str]:
@@ -81,14 +82,8 @@ def compare_options(
             "compile_s": compile_s,
             "completed": int(np.sum(np.asarray(status) == 0)),
             "attitude": np.asarray(attitude),
-            "times": [],
         }
-    for r in range(rounds):
-        for name in ("default", "with_options") if r % 2 == 0 else ("with_options", "default"):
-            v = variants[name]
-            t0 = time.perf_counter()
-            jax.block_until_ready(v["compiled"](scales, states))
-            v["times"].append(time.perf_counter() - t0)
+    times = alternating({name: partial(v["compiled"], scales, states) for name, v in variants.items()}, rounds)
     a, b = variants["default"]["attitude"], variants["with_options"]["attitude"]
     scale = float(np.max(np.abs(a))) or 1.0
     out: dict = {
@@ -102,7 +97,7 @@ def compare_options(
         "attitude_max_difference_of_scale": float(np.max(np.abs(a - b))) / scale,
     }
     for name, v in variants.items():
-        per_step = np.asarray(v["times"]) / (n_steps * batch)
+        per_step = np.asarray(times[name]) / (n_steps * batch)
         out[name] = {
             "compile_s": v["compile_s"],
             "completed": v["completed"],

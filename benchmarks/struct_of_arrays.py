@@ -28,9 +28,11 @@ alone and not kept"), not the engine itself.
 from __future__ import annotations
 
 import argparse
-import time
+from functools import partial
 
 import numpy as np
+
+from benchmarks.common import alternating
 
 DT = 1e-3  # s, the RK4 step
 
@@ -136,13 +138,9 @@ def measure(batch: int, steps: int = 500, rounds: int = 6) -> dict:
         compiled[name] = jax.jit(fn).lower(arg).compile()
         out = np.asarray(compiled[name](arg))
         finals[name] = out.T if name == "components, batch-minor carry" else out
-    best = dict.fromkeys(compiled, np.inf)
-    for r in range(rounds):
-        for name in compiled if r % 2 == 0 else reversed(list(compiled)):
-            arg = jnp.asarray(inputs[name])
-            t0 = time.perf_counter()
-            jax.block_until_ready(compiled[name](arg))
-            best[name] = min(best[name], time.perf_counter() - t0)
+    args = {name: jnp.asarray(inputs[name]) for name in compiled}
+    times = alternating({name: partial(c, args[name]) for name, c in compiled.items()}, rounds)
+    best = {name: min(t) for name, t in times.items()}
     scale = float(np.max(np.abs(finals["vectors"])))
     return {
         name: {
