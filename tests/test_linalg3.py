@@ -117,3 +117,126 @@ def test_norm_is_the_plain_norm_with_a_zero_derivative_at_zero():
     assert jax.jvp(la.norm, (zero,), (jnp.ones(3),))[1] == 0.0
     np.testing.assert_array_equal(jax.grad(la.norm)(zero), zero)
     assert la.norm(zero) == 0.0
+
+
+def test_cross_and_adjugate_are_the_componentwise_formulas_bit_for_bit():
+    """``cross`` (products of cyclic shifts) and ``_adjugate`` (one cross product of the
+    rows' shifts) compute each component with the products and difference of the
+    component-by-component formulas, so their values are those formulas' exactly."""
+    a, b = jnp.asarray(X), jnp.asarray(X[::-1])
+    by_component = jnp.stack(
+        [
+            a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1],
+            a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+            a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0],
+        ],
+        axis=-1,
+    )
+    np.testing.assert_array_equal(la.cross(a, b), by_component)
+    M = jnp.asarray(A)
+    rows = [la.cross(M[:, (i + 1) % 3], M[:, (i + 2) % 3]) for i in range(3)]
+    np.testing.assert_array_equal(la._adjugate(M), jnp.stack(rows, axis=-1))
+
+
+def _traced_regularised_solve(M, rhs, rel):
+    """The same value, differentiated by tracing its closed form (no custom rule)."""
+    return la._regularised(M, rhs, rel)[0]
+
+
+def _svd_regularised_solve(M, rhs, rel):
+    """The definition, from NumPy's SVD: ``V diag(s / (s^2 + lambda^2)) U^T rhs``."""
+    U, S, Vt = np.linalg.svd(M)
+    lam = rel * S[0] if S[-1] < rel * S[0] else 0.0
+    return Vt.T @ (S / (S * S + lam * lam) * (U.T @ rhs))
+
+
+def _conditioned(rng, ratios):
+    """A random 3x3 matrix with singular values ``s0 * ratios``."""
+    U, S, Vt = np.linalg.svd(rng.normal(size=(3, 3)))
+    return U @ np.diag(S[0] * np.asarray(ratios)) @ Vt
+
+
+def test_regularised_solve_has_the_derivative_of_its_closed_form_in_both_modes():
+    """The written-out derivative (``_regularised_solve_jvp``) against the traced one and a
+    central difference of the SVD definition, in forward and reverse mode: where the
+    solve is direct (well conditioned) and where it is regularised (``sigma_min`` below
+    ``rel sigma_max``, ``lambda`` depending on ``M`` through ``sigma_max`` and on ``rel``).
+    The regularised case is well posed here (``rel = 0.1``); with ``rel = 1e-6`` the
+    regularised system's condition number is about ``1e12`` and neither derivative has
+    more than a few digits."""
+    rng = np.random.default_rng(7)
+    for ratios, rel, direct in (((1.0, 0.6, 0.3), 1e-6, True), ((1.0, 0.5, 0.01), 0.1, False)):
+        for _ in range(5):
+            M, rhs = _conditioned(rng, ratios), rng.normal(size=3)
+            dM, drhs, drel = rng.normal(size=(3, 3)), rng.normal(size=3), rel * rng.normal()
+            args = (jnp.asarray(M), jnp.asarray(rhs), jnp.asarray(rel))
+            tangents = (jnp.asarray(dM), jnp.asarray(drhs), jnp.asarray(drel))
+            u, ill = la.regularised_solve(*args)
+            assert bool(ill) is not direct
+            _, written = jax.jvp(lambda *x: la.regularised_solve(*x)[0], args, tangents)
+            _, traced = jax.jvp(_traced_regularised_solve, args, tangents)
+            h = 1e-6
+            central = (
+                _svd_regularised_solve(M + h * dM, rhs + h * drhs, rel + h * drel)
+                - _svd_regularised_solve(M - h * dM, rhs - h * drhs, rel - h * drel)
+            ) / (2 * h)
+            scale = np.max(np.abs(central))
+            assert np.max(np.abs(np.asarray(written) - central)) < 1e-7 * scale
+            np.testing.assert_allclose(written, traced, rtol=0, atol=1e-10 * scale)
+            # reverse mode: <grad, tangent> is the directional derivative
+            w = rng.normal(size=3)
+            grads = jax.grad(lambda *x, w=w: jnp.dot(la.regularised_solve(*x)[0], w), argnums=(0, 1, 2))(*args)
+            directional = sum(float(jnp.sum(g * t)) for g, t in zip(grads, tangents, strict=True))
+            assert directional == pytest.approx(float(np.dot(written, w)), rel=1e-9, abs=1e-12 * scale)
+
+
+def test_regularised_solve_value_is_the_closed_form_bit_for_bit_and_batches():
+    """The custom rule leaves the value alone: ``u`` and the flag are the closed form's
+    exactly, alone and under ``vmap``, and the batched derivative is each member's."""
+    rng = np.random.default_rng(8)
+    Ms = jnp.asarray(np.stack([_conditioned(rng, (1.0, 0.5, r)) for r in (0.3, 1e-9, 0.2, 1e-8)]))
+    bs = jnp.asarray(rng.normal(size=(4, 3)))
+    u, ill = jax.vmap(la.regularised_solve, in_axes=(0, 0, None))(Ms, bs, 1e-6)
+    u0, ill0, _ = la._regularised(Ms, bs, 1e-6)
+    np.testing.assert_array_equal(u, u0)
+    assert ill.tolist() == ill0.tolist() == [False, True, False, True]
+    g = jax.grad(lambda M: jnp.sum(jax.vmap(la.regularised_solve, in_axes=(0, 0, None))(M, bs, 1e-6)[0]))(Ms)
+    for k in range(4):
+        gk = jax.grad(lambda M, k=k: jnp.sum(la.regularised_solve(M, bs[k], 1e-6)[0]))(Ms[k])
+        np.testing.assert_allclose(g[k], gk, rtol=1e-12)
+
+
+def test_regularised_solve_derivative_is_zero_not_nan_where_there_is_no_inverse():
+    """Where the value is zeros (a zero matrix, an infinite entry) its derivative is zero
+    in both modes; traced through the closed form it is NaN (0 times the infinite
+    reciprocal of a zero determinant, in the branch not taken). A rank-one matrix is
+    regularised and its derivative finite."""
+    b = jnp.array([1.0, 2.0, 3.0])
+    for M in (jnp.zeros((3, 3)), jnp.eye(3).at[0, 0].set(jnp.inf)):
+        g = jax.grad(lambda M: jnp.sum(la.regularised_solve(M, b, 1e-6)[0]))(M)
+        np.testing.assert_array_equal(g, np.zeros((3, 3)))
+        _, t = jax.jvp(lambda M: la.regularised_solve(M, b, 1e-6)[0], (M,), (jnp.ones((3, 3)),))
+        np.testing.assert_array_equal(t, np.zeros(3))
+        assert np.isnan(np.asarray(jax.grad(lambda M: jnp.sum(_traced_regularised_solve(M, b, 1e-6)))(M))).any()
+    rank_one = jnp.outer(jnp.array([1.0, 0.0, 0.0]), jnp.array([0.0, 1.0, 0.0]))
+    assert np.all(np.isfinite(jax.grad(lambda M: jnp.sum(la.regularised_solve(M, b, 1e-6)[0]))(rank_one)))
+
+
+def test_regularised_solve_reverse_mode_program_is_a_fraction_of_the_traced_one():
+    """What the written-out derivative is for: the reverse-mode program of a solve, in
+    instructions of XLA's optimised HLO, is less than half the traced closed form's
+    (observed 1,619 against 3,942, and 45 kernels against 140), and so is a CAFHC
+    sample's (docs/benchmarks.md). The forward programs are the same size."""
+    M, b = jnp.asarray(_conditioned(np.random.default_rng(9), (1.0, 0.5, 0.2))), jnp.ones(3)
+
+    def instructions(f):
+        text = jax.jit(f).lower(M).compile().as_text()
+        return sum(1 for line in text.splitlines() if " = " in line)
+
+    def cost(solve):
+        return lambda M: jnp.sum(solve(M, b, 1e-6))
+
+    written = cost(lambda *x: la.regularised_solve(*x)[0])
+    traced = cost(_traced_regularised_solve)
+    assert instructions(written) == instructions(traced)
+    assert instructions(jax.grad(written)) < 0.5 * instructions(jax.grad(traced))

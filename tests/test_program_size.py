@@ -18,9 +18,11 @@ from rlvsim.sim.closed_loop import _run_compiled
 from rlvsim.sim.prepare import prepare
 
 #: StableHLO operations, calls expanded, of the whole case-1 CAFHC run and of case 2 with
-#: PID (jax 0.10.2, commit 9d1e23b: the interval and RK4's stages as loops). For scale:
-#: RK4 written out again gives 12,633 and 8,125; commit 90df4c6 gave 20,733 and 13,726.
-BASELINE = {("case1", "cafhc"): 8678, ("case2", "pid"): 4170}
+#: PID (jax 0.10.2: ``linalg3``'s cross product and adjugate as products of cyclic
+#: shifts; 8,678 and 4,170 with them written component by component, commit 9d1e23b, the
+#: interval and RK4's stages as loops). For scale: RK4 written out again gave 12,633 and
+#: 8,125; commit 90df4c6 gave 20,733 and 13,726.
+BASELINE = {("case1", "cafhc"): 6946, ("case2", "pid"): 3954}
 
 
 def inlined_ops(text: str) -> int:
@@ -66,9 +68,11 @@ def test_the_loops_program_does_not_grow(scenario, controller):
 
 #: the same count for the reverse-mode gradient (``jax.grad``, the loop checkpointed) of the
 #: tracking error's sum of squares over a 0.1-s case-2 run, with respect to every number of
-#: the controller's parameters (commit a1caafb: the plant's evaluations and the controller's
-#: step under ``jax.checkpoint``; without them, 11,748 and 28,705)
-GRADIENT_BASELINE = {"pid": 10459, "cafhc": 25729}
+#: the controller's parameters (the plant's evaluations and the controller's step under
+#: ``jax.checkpoint``, ``linalg3.regularised_solve``'s derivative written out, the cross
+#: product by cyclic shifts; 10,459 and 25,729 at commit a1caafb, before the last two;
+#: without the checkpoints, 11,748 and 28,705)
+GRADIENT_BASELINE = {"pid": 9733, "cafhc": 19535}
 
 
 @pytest.mark.parametrize("controller", list(GRADIENT_BASELINE))

@@ -15,7 +15,9 @@ axes; they work unchanged under ``jit``, ``vmap`` and ``grad``.
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
+import numpy as np
 
 __all__ = [
     "mv",
@@ -63,22 +65,24 @@ def norm(a, axis=-1):
     return jnp.where(positive, jnp.sqrt(jnp.where(positive, s, 1.0)), 0.0)
 
 
+def _shift(a, k, axis=-1):
+    """The components of ``a`` ``k`` places on along ``axis`` (indices mod 3): ``k = 1``
+    gives ``(a1, a2, a0)``, ``k = 2`` gives ``(a2, a0, a1)``."""
+    n = a.shape[axis]
+    head = jax.lax.slice_in_dim(a, k, n, axis=axis)
+    return jnp.concatenate([head, jax.lax.slice_in_dim(a, 0, k, axis=axis)], axis=axis)
+
+
 def cross(a, b):
-    return jnp.stack(
-        [
-            a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
-            a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
-            a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0],
-        ],
-        axis=-1,
-    )
+    """``a x b``: component ``i`` is ``a[i+1] b[i+2] - a[i+2] b[i+1]`` (indices mod 3), as
+    whole-vector products of the cyclic shifts of ``a`` and ``b``."""
+    return _shift(a, 1) * _shift(b, 2) - _shift(a, 2) * _shift(b, 1)
 
 
 def _adjugate(A):
-    c0 = cross(A[..., 1, :], A[..., 2, :])
-    c1 = cross(A[..., 2, :], A[..., 0, :])
-    c2 = cross(A[..., 0, :], A[..., 1, :])
-    return jnp.stack([c0, c1, c2], axis=-1)  # columns are the cofactor rows
+    """The adjugate of ``A``: its columns are the cofactor rows ``A[i+1] x A[i+2]``, the
+    cross products of the rows' cyclic shifts, taken in one product."""
+    return jnp.swapaxes(cross(_shift(A, 1, axis=-2), _shift(A, 2, axis=-2)), -1, -2)
 
 
 def det(A):
@@ -146,6 +150,40 @@ def singular_values(M):
     return jnp.where((l1 > 0.0)[..., None], jnp.sqrt(jnp.maximum(lam, 0.0)), 0.0)
 
 
+def _regularised(M, rhs, rel_threshold):
+    """``regularised_solve``'s value, its flag and the intermediate values its derivative
+    reuses."""
+    sv = singular_values(M)
+    usable = (sv[..., 0] > 0.0) & jnp.all(jnp.isfinite(M), axis=(-2, -1)) & jnp.all(jnp.isfinite(rhs), axis=-1)
+    ill = sv[..., 2] < rel_threshold * sv[..., 0]
+    lam = jnp.where(ill, rel_threshold * sv[..., 0], 0.0)
+    MtM = mm(jnp.swapaxes(M, -1, -2), M)
+    reg = MtM + (lam * lam)[..., None, None] * jnp.eye(3, dtype=M.dtype)
+    u_reg = solve(reg, mtv(M, rhs))
+    M_direct = jnp.where(ill[..., None, None], jnp.eye(3, dtype=M.dtype), M)
+    u_direct = solve(M_direct, rhs)
+    u = jnp.where(ill[..., None], u_reg, u_direct)
+    finite = jnp.all(jnp.isfinite(u), axis=-1)
+    reg_finite = usable & jnp.all(jnp.isfinite(u_reg), axis=-1)
+    bad = ~(usable & finite)
+    u = jnp.where(bad[..., None], jnp.where(reg_finite[..., None], u_reg, 0.0), u)
+    parts = dict(
+        sv=sv,
+        ill=ill,
+        lam=lam,
+        MtM=MtM,
+        reg=reg,
+        u_reg=u_reg,
+        M_direct=M_direct,
+        u_direct=u_direct,
+        bad=bad,
+        usable=usable,
+        reg_finite=reg_finite,
+    )
+    return u, ill | bad, parts
+
+
+@jax.custom_jvp
 def regularised_solve(M, rhs, rel_threshold):
     """Solve ``M u = rhs``; if ``sigma_min < rel_threshold sigma_max`` use Tikhonov
     regularisation with ``lambda = rel_threshold sigma_max``:
@@ -154,18 +192,65 @@ def regularised_solve(M, rhs, rel_threshold):
     A matrix with no usable inverse counts as ill conditioned (``regularised`` true)
     too: a zero matrix (``sigma_max = 0``), a matrix or right-hand side with a NaN or an
     infinity, and any case where the solution is not finite. Then ``u`` is the
-    regularised solution where that is finite, else zeros (no command rather than NaN)."""
-    sv = singular_values(M)
-    usable = (sv[..., 0] > 0.0) & jnp.all(jnp.isfinite(M), axis=(-2, -1)) & jnp.all(jnp.isfinite(rhs), axis=-1)
-    ill = sv[..., 2] < rel_threshold * sv[..., 0]
-    lam = jnp.where(ill, rel_threshold * sv[..., 0], 0.0)
-    MtM = mm(jnp.swapaxes(M, -1, -2), M)
-    reg = MtM + (lam * lam)[..., None, None] * jnp.eye(3, dtype=M.dtype)
-    u_reg = solve(reg, mtv(M, rhs))
-    u_direct = solve(jnp.where(ill[..., None, None], jnp.eye(3, dtype=M.dtype), M), rhs)
-    u = jnp.where(ill[..., None], u_reg, u_direct)
-    finite = jnp.all(jnp.isfinite(u), axis=-1)
-    reg_finite = usable & jnp.all(jnp.isfinite(u_reg), axis=-1)
-    bad = ~(usable & finite)
-    u = jnp.where(bad[..., None], jnp.where(reg_finite[..., None], u_reg, 0.0), u)
-    return u, ill | bad
+    regularised solution where that is finite, else zeros (no command rather than NaN).
+
+    Its derivative is written out (``_regularised_solve_jvp``) rather than traced through
+    the closed-form singular values and the two Cramer solves: the traced one made up
+    most of a controller sample's reverse-mode program."""
+    u, flag, _ = _regularised(M, rhs, rel_threshold)
+    return u, flag
+
+
+def _top_singular_vector(MtM, l1):
+    """A unit eigenvector of the symmetric ``M^T M`` for its largest eigenvalue ``l1``:
+    the longest column of the adjugate of ``M^T M - l1 I`` (each column is a multiple of
+    it where ``l1`` is simple); zeros where ``l1`` is repeated (no column stands out)."""
+    adj = _adjugate(MtM - l1[..., None, None] * jnp.eye(3, dtype=MtM.dtype))
+    lengths = jnp.sum(adj * adj, axis=-2)
+    k = jnp.argmax(lengths, axis=-1)
+    col = jnp.take_along_axis(adj, k[..., None, None], axis=-1)[..., 0]
+    n2 = jnp.take_along_axis(lengths, k[..., None], axis=-1)[..., 0]
+    positive = n2 > 0.0
+    return jnp.where(positive[..., None], col / jnp.sqrt(jnp.where(positive, n2, 1.0))[..., None], 0.0)
+
+
+@regularised_solve.defjvp
+def _regularised_solve_jvp(primals, tangents):
+    """The derivative of ``regularised_solve``, from its two linear systems:
+    direct, ``M du = drhs - dM u``; regularised, with ``A = M^T M + lambda^2 I``,
+    ``A du = dM^T rhs + M^T drhs - (dM^T M + M^T dM) u - 2 lambda dlambda u``, where
+    ``dlambda = drel sigma_max + rel dsigma_max`` and ``dsigma_max = (M v)^T dM v / sigma_max``
+    (``v`` the top right singular vector). Where ``sigma_max`` is repeated its derivative
+    is taken as zero (``v`` zero: the largest singular value has no derivative there).
+    Where the value is zeros (no usable inverse) the derivative is zero, and the systems
+    are solved with the identity in place of a singular matrix, so that no infinity
+    enters the derivative through a branch not taken. The flag is piecewise constant."""
+    M, rhs, rel = primals
+    dM, drhs, drel = tangents
+    u, flag, q = _regularised(M, rhs, rel)
+    eye = jnp.eye(3, dtype=M.dtype)
+    # the values that multiply a tangent, with zeros in place of any that are not finite
+    # where the value does not use them (a zero times an infinity would be NaN)
+    usable, ill, reg_ok = q["usable"], q["ill"], q["reg_finite"]
+    direct = ~q["bad"] & ~ill
+    M_t = jnp.where(usable[..., None, None], M, 0.0)
+    rhs_t = jnp.where(usable[..., None], rhs, 0.0)
+    u_direct = jnp.where(direct[..., None], q["u_direct"], 0.0)
+    u_reg = jnp.where(reg_ok[..., None], q["u_reg"], 0.0)
+    du_direct = solve(jnp.where(direct[..., None, None], q["M_direct"], eye), drhs - mv(dM, u_direct))
+    s1 = jnp.where(usable, q["sv"][..., 0], 0.0)
+    v1 = _top_singular_vector(jnp.where(usable[..., None, None], q["MtM"], 0.0), s1 * s1)
+    positive = s1 > 0.0
+    dsigma = jnp.where(positive, dot(mv(M_t, v1), mv(dM, v1)) / jnp.where(positive, s1, 1.0), 0.0)
+    dlam = jnp.where(ill & usable, drel * s1 + rel * dsigma, 0.0)
+    r = (
+        mtv(dM, rhs_t)
+        + mtv(M_t, drhs)
+        - mtv(dM, mv(M_t, u_reg))
+        - mtv(M_t, mv(dM, u_reg))
+        - (2.0 * jnp.where(usable, q["lam"], 0.0) * dlam)[..., None] * u_reg
+    )
+    du_reg = solve(jnp.where(reg_ok[..., None, None], q["reg"], eye), r)
+    du = jnp.where(ill[..., None], du_reg, du_direct)
+    du = jnp.where(q["bad"][..., None], jnp.where(reg_ok[..., None], du_reg, 0.0), du)
+    return (u, flag), (du, np.zeros(np.shape(flag), dtype=jax.dtypes.float0))
