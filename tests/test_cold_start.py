@@ -51,3 +51,51 @@ def test_a_run_is_dispatched_before_xarray_or_scipy_special_is_imported():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.strip() == "[]"
+
+
+def test_a_result_is_made_without_importing_dask_array():
+    """A run's dataset is built from variables made without xarray's checks for other
+    array types (``result._variable``): the first of those imports dask.array, 0.3-0.5 s
+    of a first call (docs/benchmarks.md, "Cold start"). A fresh process flies a short run
+    and builds its result; with the variables made by xarray's own constructor it imports
+    dask.array (the check: ``as_compatible_data``)."""
+    code = textwrap.dedent(
+        """
+        import sys
+        import rlvsim
+        from rlvsim.scenario import load_scenario
+        result = rlvsim.simulate(load_scenario("case2").with_duration(0.02), "pid")
+        print("dask.array" in sys.modules, len(result.dataset.data_vars) > 0)
+        import xarray as xr, numpy as np
+        xr.Variable(("time",), np.zeros(1))
+        print("dask.array" in sys.modules)
+        """
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split() == ["False", "True", "True"]
+
+
+def test_the_results_variables_are_those_xarray_would_make(short):
+    """``_variable`` skips xarray's checks, not its conversions: the dataset of a run is
+    identical (values, dtypes, dimensions, coordinates, attributes) to the one xarray's
+    own constructor makes of the same arrays."""
+    import numpy as np
+    import xarray as xr
+
+    from rlvsim.sim import result as result_module
+    from rlvsim.sim.closed_loop import run
+
+    loop = prepare(short, "cafhc")
+    ds = result_module.result_of(loop, run(loop)).dataset
+    rebuilt = xr.Dataset(
+        {k: (v.dims, np.asarray(v.values).copy(), dict(v.attrs)) for k, v in ds.data_vars.items()},
+        coords={
+            k: (v.dims, list(v.values) if v.dtype.kind == "U" else v.values.copy(), dict(v.attrs))
+            for k, v in ds.coords.items()
+        },
+        attrs=dict(ds.attrs),
+    )
+    xr.testing.assert_identical(ds, rebuilt)
+    for k, v in ds.variables.items():
+        assert v.dtype == rebuilt[k].dtype and type(v.data) is type(rebuilt[k].data) is np.ndarray, k
