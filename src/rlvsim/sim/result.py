@@ -145,39 +145,28 @@ class SimulationResult:
         return path
 
 
-def _variable(dims: tuple[str, ...], data: Any, attrs: dict[str, Any] | None = None) -> xr.Variable:
-    """An xarray ``Variable`` of a NumPy array, made without xarray's checks for other
-    array types (``fastpath``): the data is always a NumPy array here, and the first of
-    those checks imports ``dask.array`` (0.3-0.5 s of a first run in a new process, on
-    the 2-core reference machine; docs/benchmarks.md, "Cold start"). The variable is the
-    one xarray would make of the same ``(dims, data, attrs)`` (tests/test_result.py)."""
-    import xarray as xr
-
-    return xr.Variable(dims, np.asarray(data), attrs, fastpath=True)
-
-
 def flight_dataset(times: ArrayLike, meas: FlightOutputs, ok: ArrayLike, attrs: dict[str, Any]) -> xr.Dataset:
     """Dataset of the recorded ``FlightOutputs`` at the rows where ``ok`` holds."""
-    import xarray as xr
-
     keep = np.asarray(ok, dtype=bool)
     t = np.asarray(times)[keep]
-    data_vars: dict[str, xr.Variable] = {}
+    data_vars: dict[str, tuple[tuple[str, ...], np.ndarray, dict[str, str]]] = {}
     for fname, vname, units, factor, long_name in SCALARS:
-        data_vars[vname] = _variable(
+        data_vars[vname] = (
             ("time",),
             np.asarray(getattr(meas, fname))[keep] * factor,
             {"units": units, "long_name": long_name},
         )
     for fname, vname, units, factor, long_name, dim in VECTORS:
-        data_vars[vname] = _variable(
+        data_vars[vname] = (
             ("time", dim),
             np.asarray(getattr(meas, fname))[keep] * factor,
             {"units": units, "long_name": long_name},
         )
-    coords: dict[str, xr.Variable] = {"time": _variable(("time",), t, {"units": "s", "long_name": "time"})}
+    coords: dict[str, tuple[Any, ...]] = {"time": ("time", t, {"units": "s", "long_name": "time"})}
     for dim, labels in LABELS.items():
-        coords[dim] = _variable((dim,), labels)
+        coords[dim] = (dim, labels)
+    import xarray as xr
+
     return xr.Dataset(data_vars, coords=coords, attrs=attrs)
 
 
@@ -207,9 +196,7 @@ def record_diagnostics(
         if len(dims) != arr.ndim - 1:
             raise ValueError(f"controller diagnostic {key!r}: declared dims {dims} do not fit shape {arr.shape[1:]}")
         edge_unit, scale = _TO_EDGE.get(unit, (unit, 1.0))
-        ds[name] = _variable(
-            ("time", *dims), arr * scale if scale != 1.0 else arr, {"units": edge_unit, "long_name": long_name}
-        )
+        ds[name] = (("time", *dims), arr * scale if scale != 1.0 else arr, {"units": edge_unit, "long_name": long_name})
 
 
 def result_of(loop: ClosedLoop, records: Records) -> SimulationResult:
@@ -223,10 +210,13 @@ def result_of(loop: ClosedLoop, records: Records) -> SimulationResult:
     m = loop.meta
     if m is None:
         raise ValueError("result_of: the loop has no RunMeta (pass the loop from prepare, not one stripped of it)")
-    # xarray is imported here, before the records are read: a run is dispatched
-    # asynchronously, so a first call imports it (0.2-0.4 s) while the run computes. Its
-    # variables are made with ``_variable``, which does not import dask.array
-    import xarray  # noqa: F401
+    # xarray is made ready here, before the records are read: a run is dispatched
+    # asynchronously, so a first call does this while the run computes. Importing xarray
+    # takes 0.4 s, and its first variable 0.4 s more (it looks for dask, pint and other
+    # array libraries, and imports those it finds)
+    import xarray as xr
+
+    xr.Variable(("time",), np.zeros(1))
 
     status = Status(int(records.status))
     t_fail = None if status == Status.COMPLETED else float(records.t_fail)
@@ -263,27 +253,25 @@ def result_of(loop: ClosedLoop, records: Records) -> SimulationResult:
     if closed:
         keep = np.asarray(records.valid, dtype=bool)
         att = np.stack([np.asarray(meas.roll), np.asarray(meas.pitch), np.asarray(meas.yaw)], axis=-1)[keep] * R2D
-        ds["attitude"] = _variable(("time", "channel"), att, {"units": "deg", "long_name": "roll, pitch, yaw angles"})
+        ds["attitude"] = (("time", "channel"), att, {"units": "deg", "long_name": "roll, pitch, yaw angles"})
         if m.tracks_reference and "command" in info:
-            ds["command"] = _variable(
+            ds["command"] = (
                 ("time", "channel"),
                 np.asarray(info["command"])[keep] * R2D,
                 {"units": "deg", "long_name": "attitude command"},
             )
-            ds["error"] = _variable(
+            ds["error"] = (
                 ("time", "channel"),
                 np.asarray(info["error"])[keep] * R2D,
                 {"units": "deg", "long_name": "tracking error, command - attitude"},
             )
-        ds["deflection_command"] = _variable(
+        ds["deflection_command"] = (
             ("time", "surface"),
             np.asarray(u.deflection_command)[keep] * R2D,
             {"units": "deg", "long_name": "commanded deflection"},
         )
         if m.has_throttle:
-            ds["throttle"] = _variable(
-                ("time",), np.asarray(u.throttle)[keep], {"units": "1", "long_name": "throttle command"}
-            )
+            ds["throttle"] = (("time",), np.asarray(u.throttle)[keep], {"units": "1", "long_name": "throttle command"})
         declared = {k: (dims, unit, long_name) for k, dims, unit, long_name in m.diagnostics}
         record_diagnostics(ds, info, keep, declared)
     if getattr(loop, "realism", None) is not None and records.realism:
