@@ -72,7 +72,7 @@ def test_the_loops_program_does_not_grow(scenario, controller):
 #: ``jax.checkpoint``, ``linalg3.regularised_solve``'s derivative written out, the cross
 #: product by cyclic shifts; 10,459 and 25,729 at commit a1caafb, before the last two;
 #: without the checkpoints, 11,748 and 28,705)
-GRADIENT_BASELINE = {"pid": 9733, "cafhc": 19535}
+GRADIENT_BASELINE = {"pid": 9733, "cafhc": 19363}
 
 
 @pytest.mark.parametrize("controller", list(GRADIENT_BASELINE))

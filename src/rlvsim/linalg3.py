@@ -94,9 +94,14 @@ def inv(A):
     return _adjugate(A) / det(A)[..., None, None]
 
 
+def _cramer(adj, d, b):
+    """``A^-1 b`` from ``A``'s adjugate and determinant."""
+    return mv(adj, b) / d[..., None]
+
+
 def solve(A, b):
     """``A^-1 b`` by Cramer's rule."""
-    return mv(_adjugate(A), b) / det(A)[..., None]
+    return _cramer(_adjugate(A), det(A), b)
 
 
 def sym_eigvals(S):
@@ -159,9 +164,11 @@ def _regularised(M, rhs, rel_threshold):
     lam = jnp.where(ill, rel_threshold * sv[..., 0], 0.0)
     MtM = mm(jnp.swapaxes(M, -1, -2), M)
     reg = MtM + (lam * lam)[..., None, None] * jnp.eye(3, dtype=M.dtype)
-    u_reg = solve(reg, mtv(M, rhs))
+    adj_reg, det_reg = _adjugate(reg), det(reg)
+    u_reg = _cramer(adj_reg, det_reg, mtv(M, rhs))
     M_direct = jnp.where(ill[..., None, None], jnp.eye(3, dtype=M.dtype), M)
-    u_direct = solve(M_direct, rhs)
+    adj_direct, det_direct = _adjugate(M_direct), det(M_direct)
+    u_direct = _cramer(adj_direct, det_direct, rhs)
     u = jnp.where(ill[..., None], u_reg, u_direct)
     finite = jnp.all(jnp.isfinite(u), axis=-1)
     reg_finite = usable & jnp.all(jnp.isfinite(u_reg), axis=-1)
@@ -172,9 +179,11 @@ def _regularised(M, rhs, rel_threshold):
         ill=ill,
         lam=lam,
         MtM=MtM,
-        reg=reg,
+        adj_reg=adj_reg,
+        det_reg=det_reg,
         u_reg=u_reg,
-        M_direct=M_direct,
+        adj_direct=adj_direct,
+        det_direct=det_direct,
         u_direct=u_direct,
         bad=bad,
         usable=usable,
@@ -237,7 +246,13 @@ def _regularised_solve_jvp(primals, tangents):
     rhs_t = jnp.where(usable[..., None], rhs, 0.0)
     u_direct = jnp.where(direct[..., None], q["u_direct"], 0.0)
     u_reg = jnp.where(reg_ok[..., None], q["u_reg"], 0.0)
-    du_direct = solve(jnp.where(direct[..., None, None], q["M_direct"], eye), drhs - mv(dM, u_direct))
+    # the two systems' matrices are solved with the adjugates and determinants the value
+    # used (the identity's, I and 1, where a branch is not taken)
+    du_direct = _cramer(
+        jnp.where(direct[..., None, None], q["adj_direct"], eye),
+        jnp.where(direct, q["det_direct"], 1.0),
+        drhs - mv(dM, u_direct),
+    )
     s1 = jnp.where(usable, q["sv"][..., 0], 0.0)
     v1 = _top_singular_vector(jnp.where(usable[..., None, None], q["MtM"], 0.0), s1 * s1)
     positive = s1 > 0.0
@@ -250,7 +265,7 @@ def _regularised_solve_jvp(primals, tangents):
         - mtv(M_t, mv(dM, u_reg))
         - (2.0 * jnp.where(usable, q["lam"], 0.0) * dlam)[..., None] * u_reg
     )
-    du_reg = solve(jnp.where(reg_ok[..., None, None], q["reg"], eye), r)
+    du_reg = _cramer(jnp.where(reg_ok[..., None, None], q["adj_reg"], eye), jnp.where(reg_ok, q["det_reg"], 1.0), r)
     du = jnp.where(ill[..., None], du_reg, du_direct)
     du = jnp.where(q["bad"][..., None], jnp.where(reg_ok[..., None], du_reg, 0.0), du)
     return (u, flag), (du, np.zeros(np.shape(flag), dtype=jax.dtypes.float0))
